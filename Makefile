@@ -1,0 +1,48 @@
+# ffm_dynamics: every target does its own set-up from nothing, and re-does none of it when
+# nothing changed (stamps below).
+SHELL := /bin/bash
+.SHELLFLAGS := -eo pipefail -c
+.DEFAULT_GOAL := help
+
+VENV_STAMP := .venv/.ffm-installed
+BUILD_STAMP := ros_ws/install/.ffm-built
+WS_SOURCES := $(shell find ros_ws/src -name package.xml -o -name CMakeLists.txt \
+	-o -name '*.msg' -o -name setup.py -o -name setup.cfg -o -name '*.launch.py') \
+	$(wildcard config/*.yaml)
+ENV := source ./env.sh &&
+PYTEST_ARGS ?=
+DEMO_SECONDS ?= 20
+
+.PHONY: help setup build test demo bench clean
+
+help:
+	@echo "make demo   simulator + dynamics node, live view, plots in demo_output/"
+	@echo "make test   the whole test suite"
+	@echo "make bench  core and node benchmarks (ratios against a floor measured in the same run)"
+	@echo "make clean  remove .venv and the colcon build"
+
+setup: $(VENV_STAMP)
+
+$(VENV_STAMP): requirements.txt tools/setup_venv.sh tools/patch_ros_wheels.py
+	bash tools/setup_venv.sh
+	touch $@
+
+build: $(BUILD_STAMP)
+
+$(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES)
+	$(ENV) cd ros_ws && colcon build --symlink-install --event-handlers console_cohesion- \
+		--cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$$(command -v python)"
+	touch $@
+
+test: $(BUILD_STAMP)
+	$(ENV) python -m pytest tests $(PYTEST_ARGS)
+
+demo: $(BUILD_STAMP)
+	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output demo_output
+
+bench: $(BUILD_STAMP)
+	$(ENV) python bench/bench_core.py
+	$(ENV) python bench/bench_node.py
+
+clean:
+	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log

@@ -1,0 +1,1 @@
+"""ffm_dynamics: reduced dynamics of a free-flying manipulator (core library, nodes, tools)."""

@@ -1,0 +1,24 @@
+"""The coupled dynamics core: NumPy, SciPy and Pinocchio only (no ROS).
+
+Typical use::
+
+    from ffm_dynamics.core import DynamicsCore, load_robot
+    robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
+    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS['panda'])
+    tick = core.step(q, v)
+    print(tick.sigma_g, tick.tier.name)
+"""
+
+from .dynamics import DynamicsCore, SUGGESTED_THRESHOLDS, Tick
+from .errors import (InvalidStateError, ParameterError, RobotConfigError, UnknownFrameError,
+                     UnknownJointError, UnknownRobotError)
+from .robot import load_robot, RobotDescription, ROBOTS
+from .state import QUATERNION_NORM_TOLERANCE, state_from_ros
+from .tiers import Tier
+
+__all__ = [
+    'DynamicsCore', 'InvalidStateError', 'ParameterError', 'QUATERNION_NORM_TOLERANCE',
+    'RobotConfigError', 'RobotDescription', 'ROBOTS', 'SUGGESTED_THRESHOLDS', 'Tick', 'Tier',
+    'UnknownFrameError', 'UnknownJointError', 'UnknownRobotError', 'load_robot',
+    'state_from_ros',
+]

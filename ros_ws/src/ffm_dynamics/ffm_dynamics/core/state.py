@@ -1,0 +1,97 @@
+"""Robot state: ROS fields to Pinocchio's free-flyer ``(q, v)``, and input validation.
+
+Conventions (REP 103, SI units):
+
+- ``q = [p_wb (3), quaternion x y z w (4), q_arm (n)]``: base position in the world frame
+  [m], base orientation ``R_wb`` as a unit quaternion, arm joint positions [rad or m].
+- ``v = [v_b (3), w_b (3), qdot (n)]``: base linear [m/s] and angular [rad/s] velocity,
+  **both in the base frame** (the twist of ``nav_msgs/Odometry`` with child frame = base),
+  then arm joint velocities [rad/s or m/s].
+
+A quaternion whose norm is within ``QUATERNION_NORM_TOLERANCE`` of 1 is normalised; beyond it
+(or zero) the state is rejected. The tolerance, 1e-3, covers float32 serialisation (~1e-7)
+and integrator drift over long runs, while a norm off by more than 0.1 % signals a bug (wrong
+field order, an unnormalised sum), not drift. Values larger in magnitude than
+``MAX_ABS_VALUE`` (1e100; for ``validate_state`` the norm of ``(q, v)``) are rejected with
+reason 'range': the outputs are linear in velocity, and far beyond it a product overflows.
+"""
+
+import numpy as np
+
+from .errors import InvalidStateError
+
+__all__ = ['MAX_ABS_VALUE', 'QUATERNION_NORM_TOLERANCE', 'state_from_ros', 'validate_state']
+
+QUATERNION_NORM_TOLERANCE = 1e-3
+MAX_ABS_VALUE = 1e100
+
+
+def _vector(name, value, size=None):
+    """``value`` as a finite 1-D float64 array (of ``size`` if given), else raise."""
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InvalidStateError('shape', f'{name} is not numeric: {exc}') from exc
+    if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        want = f'({size},)' if size is not None else 'a 1-D array'
+        raise InvalidStateError('shape', f'{name} has shape {arr.shape}, expected {want}')
+    _check_values(name, arr)
+    return arr
+
+
+def _check_values(name, arr):
+    """Raise on a non-finite or oversized entry of ``arr``."""
+    if not np.isfinite(arr).all():
+        raise InvalidStateError('nan', f'{name} contains NaN or Inf: {arr.tolist()}')
+    if np.abs(arr).max(initial=0.0) > MAX_ABS_VALUE:
+        raise InvalidStateError('range', f'{name} has an entry beyond {MAX_ABS_VALUE:g}')
+
+
+def _unit_quaternion(quat, name):
+    """Normalise ``quat`` in place if within tolerance of unit norm, else raise."""
+    norm = float(np.sqrt(quat @ quat))
+    if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
+        raise InvalidStateError(
+            'quaternion', f'{name} has norm {norm:.6g}; must be within '
+            f'{QUATERNION_NORM_TOLERANCE:g} of 1')
+    quat /= norm
+
+
+def state_from_ros(base_position, base_quaternion_xyzw, base_twist_in_base, joint_positions,
+                   joint_velocities):
+    """Assemble Pinocchio's ``(q, v)`` from ROS-style fields.
+
+    ``base_position`` (3) [m] in the world frame; ``base_quaternion_xyzw`` (4) ``R_wb``;
+    ``base_twist_in_base`` (6) ``[linear; angular]`` in the base frame [m/s, rad/s], as
+    ``nav_msgs/Odometry.twist`` with the base as child frame; ``joint_positions`` and
+    ``joint_velocities`` (n each) in the model's velocity order.
+    Returns new float64 arrays ``q`` (7+n) and ``v`` (6+n).
+    Raises :class:`InvalidStateError` (``reason`` 'shape', 'nan', 'quaternion' or 'range').
+    """
+    pos = _vector('base_position', base_position, 3)
+    quat = _vector('base_quaternion_xyzw', base_quaternion_xyzw, 4).copy()
+    twist = _vector('base_twist_in_base', base_twist_in_base, 6)
+    qj = _vector('joint_positions', joint_positions)
+    vj = _vector('joint_velocities', joint_velocities, qj.shape[0])
+    _unit_quaternion(quat, 'base_quaternion_xyzw')
+    return np.concatenate((pos, quat, qj)), np.concatenate((twist, vj))
+
+
+def validate_state(q, v, nq, nv):
+    """Check Pinocchio ``(q, v)`` for a model of sizes ``nq``, ``nv``.
+
+    Returns float64 copies, the quaternion normalised (see ``QUATERNION_NORM_TOLERANCE``).
+    Raises :class:`InvalidStateError`.
+    """
+    q = np.array(q, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    if q.shape != (nq,) or v.shape != (nv,):
+        raise InvalidStateError(
+            'shape', f'q has shape {q.shape} and v {v.shape}, expected ({nq},) and ({nv},)')
+    total = float(q @ q) + float(v @ v)
+    if not total <= MAX_ABS_VALUE * MAX_ABS_VALUE:
+        _check_values('q', q)
+        _check_values('v', v)
+        raise InvalidStateError('range', f'|(q, v)| is beyond {MAX_ABS_VALUE:g}')
+    _unit_quaternion(q[3:7], 'q[3:7] (base quaternion)')
+    return q, v

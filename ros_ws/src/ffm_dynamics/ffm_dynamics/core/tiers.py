@@ -1,0 +1,90 @@
+"""The three tiers of the damped inverse of J_oplus, their thresholds and the tier choice.
+
+Thresholds compare against ``sigma_G = sigma_min(Gamma)`` (dimension of Gamma's singular
+values: metres and radians mixed, so robot- and base-dependent). ``lambda_j`` is the
+Tikhonov damping of the damped tier, in the units of J_oplus's singular values.
+"""
+
+from dataclasses import dataclass
+import enum
+import math
+
+from .errors import ParameterError
+
+__all__ = ['SUGGESTED_THRESHOLDS', 'Thresholds', 'Tier', 'select_tier']
+
+
+class Tier(enum.IntEnum):
+    """Which inverse of J_oplus a tick used."""
+
+    EXACT = 0
+    """``sigma_G >= sigma_c2``: ``V diag(1/s) U^T``."""
+    DAMPED = 1
+    """``sigma_c3 <= sigma_G < sigma_c2``: ``V diag(s / (s^2 + lambda_j^2)) U^T``."""
+    FROZEN = 2
+    """``sigma_G < sigma_c3``: the last inverse and self-motion basis of a higher tier."""
+
+
+SUGGESTED_THRESHOLDS = {
+    'panda': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.02},
+    'xarm7': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.02},
+    'ur5': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.02},
+}
+"""Per-robot defaults for a 100 kg bus with inertia diag(10, 10, 10) kg m^2 (see README)."""
+
+
+def _number(name, value, allowed):
+    """``value`` as a float, or :class:`ParameterError` if not a finite real number."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ParameterError(name, value, allowed)
+    value = float(value)
+    if not math.isfinite(value):
+        raise ParameterError(name, value, allowed)
+    return value
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Validated tier parameters; build with :meth:`Thresholds.validated`."""
+
+    sigma_c2: float
+    sigma_c3: float
+    lambda_j: float
+    hysteresis: float
+
+    @classmethod
+    def validated(cls, sigma_c2, sigma_c3, lambda_j, hysteresis):
+        """Check ranges; raise :class:`ParameterError` naming the parameter and the rule."""
+        c3 = _number('sigma_c3', sigma_c3, 'a finite number >= 0')
+        if c3 < 0.0:
+            raise ParameterError('sigma_c3', c3, 'a finite number >= 0')
+        c2 = _number('sigma_c2', sigma_c2, f'a finite number > sigma_c3 = {c3!r}')
+        if c2 <= c3:
+            raise ParameterError('sigma_c2', c2, f'a finite number > sigma_c3 = {c3!r}')
+        lam = _number('lambda_j', lambda_j, 'a finite number > 0')
+        if lam <= 0.0:
+            raise ParameterError('lambda_j', lam, 'a finite number > 0')
+        hyst = _number('hysteresis', hysteresis, 'a finite number >= 0')
+        if hyst < 0.0:
+            raise ParameterError('hysteresis', hyst, 'a finite number >= 0')
+        return cls(c2, c3, lam, hyst)
+
+
+def _raw_tier(sigma, th):
+    if sigma >= th.sigma_c2:
+        return Tier.EXACT
+    if sigma >= th.sigma_c3:
+        return Tier.DAMPED
+    return Tier.FROZEN
+
+
+def select_tier(sigma_g, previous, th):
+    """The tier for ``sigma_g`` given the previous tick's tier (``None`` on the first tick).
+
+    Moving to a worse tier happens as soon as ``sigma_g`` crosses a threshold; moving back to
+    a better one needs ``sigma_g`` to clear it by ``th.hysteresis`` (0: no band).
+    """
+    tier = _raw_tier(sigma_g, th)
+    if previous is None or tier >= previous:
+        return tier
+    return min(previous, _raw_tier(sigma_g - th.hysteresis, th))

@@ -1,0 +1,70 @@
+"""A node in the test process that collects messages and waits for them with a timeout."""
+
+import time
+from collections import defaultdict
+
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.qos import QoSProfile, ReliabilityPolicy, HistoryPolicy, DurabilityPolicy
+
+
+RELIABLE_DEEP = QoSProfile(
+    reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE,
+    history=HistoryPolicy.KEEP_ALL)
+
+
+class Listener:
+    """Subscribe to topics, publish to others, and spin until a condition holds or time runs out.
+
+    The waits are on messages, never on fixed sleeps: ``wait_for`` returns as soon as the
+    condition holds and raises ``TimeoutError`` naming the topic when it does not in time.
+    """
+
+    def __init__(self, name: str = "ffm_test_listener"):
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.messages = defaultdict(list)
+        self.receipt_times = defaultdict(list)
+
+    def subscribe(self, topic: str, msg_type, qos=RELIABLE_DEEP):
+        def store(msg, topic=topic):
+            self.receipt_times[topic].append(time.monotonic_ns())
+            self.messages[topic].append(msg)
+        self.node.create_subscription(msg_type, topic, store, qos)
+
+    def publisher(self, topic: str, msg_type, qos=RELIABLE_DEEP):
+        return self.node.create_publisher(msg_type, topic, qos)
+
+    def spin_until(self, condition, timeout: float, what: str):
+        deadline = time.monotonic() + timeout
+        while not condition():
+            if time.monotonic() > deadline:
+                raise TimeoutError(f"timed out after {timeout} s waiting for {what}")
+            self.executor.spin_once(timeout_sec=0.02)
+
+    def wait_for(self, topic: str, count: int = 1, timeout: float = 20.0):
+        """Spin until ``count`` messages arrived on ``topic``; return them."""
+        self.spin_until(lambda: len(self.messages[topic]) >= count, timeout,
+                        f"{count} message(s) on {topic} (got {len(self.messages[topic])})")
+        return self.messages[topic]
+
+    def wait_for_subscribers(self, publisher, count: int = 1, timeout: float = 20.0):
+        """Spin until ``publisher`` is matched with ``count`` subscriptions (discovery done)."""
+        self.spin_until(lambda: publisher.get_subscription_count() >= count, timeout,
+                        f"a subscriber on {publisher.topic_name}")
+
+    def wait_for_publishers(self, topic: str, count: int = 1, timeout: float = 20.0):
+        self.spin_until(lambda: self.node.count_publishers(topic) >= count, timeout,
+                        f"a publisher on {topic}")
+
+    def clear(self):
+        self.messages.clear()
+        self.receipt_times.clear()
+
+    def close(self):
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)

@@ -1,0 +1,34 @@
+#!/usr/bin/env bash
+# Make .venv from nothing: the Python dependencies pinned in requirements.txt, and, on a machine
+# without ROS, the ROS 2 Jazzy wheels made usable by CMake. Writes nothing outside the
+# repository. Called by the Makefile; safe to run again.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+find_python() {
+  local v candidate
+  for v in 3.12 3.11; do
+    for candidate in "$(command -v "python$v" 2>/dev/null || true)" \
+        "${PYENV_ROOT:-$HOME/.pyenv}"/versions/"$v"*/bin/"python$v"; do
+      if [ -n "$candidate" ] && [ -x "$candidate" ]; then echo "$candidate"; return; fi
+    done
+  done
+  echo "setup: no Python 3.12 or 3.11 found (ROS 2 Jazzy wheels exist for those only)" >&2
+  exit 1
+}
+
+if [ -f /opt/ros/jazzy/setup.bash ] && [ "${FFM_ROS:-system}" = system ]; then
+  echo "setup: system ROS 2 Jazzy found at /opt/ros/jazzy: using it, Pinocchio from pip"
+  rm -rf .venv
+  /usr/bin/python3 -m venv --system-site-packages .venv
+  grep -vE '^(ros-jazzy-|colcon-|numpy|setuptools|PyYAML|pytest=)' requirements.txt \
+    > .venv/requirements-system.txt
+  .venv/bin/pip install --quiet -r .venv/requirements-system.txt
+else
+  python="$(find_python)"
+  echo "setup: no system ROS: ROS 2 Jazzy wheels into .venv with $python"
+  rm -rf .venv
+  "$python" -m venv .venv
+  .venv/bin/pip install --quiet -r requirements.txt
+  .venv/bin/python tools/patch_ros_wheels.py .venv
+fi
