@@ -1,0 +1,29 @@
+# Parameters of the ffm_dynamics reduced-dynamics node (ros2 run ffm_dynamics dynamics_node
+# --ros-args --params-file config/ffm_dynamics.yaml). Defaults: the Franka panda on a 100 kg
+# spacecraft bus. Units in brackets; `ros2 param describe` shows the ranges.
+/**:
+  ros__parameters:
+    # The robot (read-only: it shapes the model). One source: robot_description (URDF XML),
+    # else urdf_path, else robot (an example-robot-data name: panda, xarm7, ur5).
+    robot: panda
+    urdf_path: ""
+    robot_description: ""
+    ee_frame: ""              # '' = the robot's default (panda: panda_hand_tcp)
+    # locked_joints: unset = the robot's default (panda: the two fingers); [""] = none.
+    base_mass: 100.0          # [kg] bus replacing the base link; 0 = the URDF's own base
+    base_com: [0.0, 0.0, 0.0] # [m] bus CoM in the base frame
+    base_inertia: [10.0, 10.0, 10.0]  # [kg m^2] about the bus CoM, diagonal (3) or 3x3 (9)
+
+    # Three-tier damped inverse of J_oplus, compared against sigma_G = sigma_min(Gamma).
+    # For the panda on this bus sigma_min(J_oplus) spans about [0, 0.21].
+    sigma_c2: 0.04            # exact above, damped below
+    sigma_c3: 0.01            # frozen below (must be < sigma_c2)
+    lambda_j: 0.02            # Tikhonov damping (> 0); the damped gain peaks at s = lambda_j
+    hysteresis: 0.0           # band above a threshold to leave a lower tier; 0 = none
+
+    tick_mode: joint_state    # joint_state: tick per joint state; timer: at tick_rate
+    tick_rate: 500.0          # [Hz] timer mode only
+    stale_timeout: 0.1        # [s] largest base-state age relative to the joint state
+    reduced_dynamics_decimation: 1   # publish ~/reduced_dynamics every N-th tick
+    diagnostics_period: 1.0   # [s]
+    world_frame: world        # frame of v_c when the base state's frame_id is empty

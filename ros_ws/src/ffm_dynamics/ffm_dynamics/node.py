@@ -1,0 +1,216 @@
+"""The reduced-dynamics node: joint and base states in, the core's Tick out on typed topics.
+
+Inputs (relative names, remappable), best effort so that both reliable and best-effort
+publishers match:
+
+- ``joint_states`` (``sensor_msgs/JointState``): arm joints by name, any order, extra joints
+  ignored; position [rad] and velocity [rad/s] used.
+- ``base_state`` (``nav_msgs/Odometry``): base pose in the world, twist in the base frame
+  (``child_frame_id``), i.e. Pinocchio's free-flyer velocity.
+
+Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
+(every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
+used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
+(:mod:`ffm_dynamics.core`): the node only validates, converts and publishes.
+"""
+
+import sys
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from sensor_msgs.msg import JointState
+
+from .conversions import (InputError, JointStateReader, base_state_arrays, fill_conditioning,
+                          fill_reduced_dynamics, fill_self_motion, new_outputs, stamp_to_ns)
+from .core import DynamicsCore, InvalidStateError, state_from_ros
+from .core import ParameterError as CoreParameterError
+from .health import Health
+from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
+                     declare_robot_parameters, load_robot_from_parameters,
+                     read_dynamics_parameters, threshold_error)
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+
+__all__ = ['DynamicsNode', 'main']
+
+# High-rate state inputs: best effort matches reliable and best-effort publishers alike; a
+# depth of 10 absorbs a scheduling hiccup of several ms at 1 kHz without growing latency.
+INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Outputs: reliable, so recorders and controllers see every tick; depth 10 as for the inputs.
+OUTPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Log a rejected input at most this often [s]; every rejection is still counted.
+LOG_THROTTLE = 2.0
+
+
+class DynamicsNode(Node):
+    """rclpy glue around :class:`ffm_dynamics.core.DynamicsCore`.
+
+    Raises :class:`ffm_dynamics.params.ParameterError` at construction for a bad parameter.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('ffm_dynamics', **kwargs)
+        declare_robot_parameters(self)
+        declare_dynamics_parameters(self)
+        self.robot = load_robot_from_parameters(self)
+        self.params = read_dynamics_parameters(self)
+        try:
+            self.core = DynamicsCore(self.robot, **self.params.thresholds)
+        except CoreParameterError as exc:
+            raise threshold_error(exc) from exc
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._reader = JointStateReader(self.robot.joint_names)
+        self._base_frame = self.robot.base_frame
+        self._outputs = new_outputs(self.robot.joint_names, self._base_frame,
+                                    self.params.world_frame)
+        self._base = None
+        self._base_stamp_ns = None
+        self._last_joint_stamp_ns = None
+        self._latest_joint_state = None
+        self._decimation_count = 0
+        self.health = Health(f'{self.get_name()}: reduced dynamics', self.robot.source,
+                             self.get_clock().now().nanoseconds)
+
+        self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
+                                                       OUTPUT_QOS)
+        self._pub_self_motion = self.create_publisher(SelfMotion, '~/self_motion', OUTPUT_QOS)
+        self._pub_reduced = self.create_publisher(ReducedDynamics, '~/reduced_dynamics',
+                                                  OUTPUT_QOS)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS)
+        self.create_subscription(JointState, 'joint_states', self._on_joint_state, INPUT_QOS)
+        if self.params.tick_mode == 'timer':
+            self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
+        self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
+        self.get_logger().info(
+            f'{self.robot.source}: {len(self.robot.joint_names)} arm joints, EE '
+            f'{self.robot.ee_frame!r}, tick on {self.params.tick_mode}, thresholds '
+            f'{self.params.thresholds}')
+
+    def _on_set_parameters(self, parameters):
+        """Validate a run-time change of the thresholds exactly as at start-up."""
+        changes = {p.name: p.value for p in parameters if p.name in THRESHOLD_NAMES}
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            self.core.set_thresholds(**changes)
+        except CoreParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(threshold_error(exc)))
+        self.get_logger().info(f'thresholds now {self.core.thresholds}')
+        return SetParametersResult(successful=True)
+
+    def _reject(self, exc, prefix=''):
+        reason = f'{prefix}{exc.reason}'
+        self.health.reject(reason, str(exc))
+        self.get_logger().warning(f'input rejected ({reason}): {exc}',
+                                  throttle_duration_sec=LOG_THROTTLE)
+
+    def _on_base_state(self, msg: Odometry):
+        self.health.received('base_state')
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        try:
+            position, quaternion, twist = base_state_arrays(msg)
+            q, v = state_from_ros(position, quaternion, twist, (), ())
+        except InvalidStateError as exc:
+            self._reject(exc, 'base_state_')
+            return
+        if self._base_stamp_ns is not None and stamp_ns < self._base_stamp_ns:
+            self._reject(InputError('stamp_backwards', 'base_state stamp went back from '
+                                    f'{self._base_stamp_ns} to {stamp_ns} ns: new timeline'))
+        self._base = (q[0:3], q[3:7], v)
+        self._base_stamp_ns = stamp_ns
+        if msg.header.frame_id:
+            self._outputs[2].header.frame_id = msg.header.frame_id
+
+    def _on_joint_state(self, msg: JointState):
+        self.health.received('joint_states')
+        if self.params.tick_mode == 'joint_state':
+            self._tick(msg)
+        else:
+            self._latest_joint_state = msg
+
+    def _on_timer(self):
+        msg = self._latest_joint_state
+        if msg is None:
+            return
+        age_ns = self.get_clock().now().nanoseconds - stamp_to_ns(msg.header.stamp)
+        if age_ns > self.params.stale_timeout * 1e9:
+            self._reject(InputError('stale_joint_state',
+                                    f'latest joint_states is {age_ns * 1e-9:.3f} s old'))
+            return
+        self._tick(msg)
+
+    def _tick(self, msg: JointState):
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        try:
+            positions, velocities = self._reader.read(msg)
+            self._check_stamps(stamp_ns)
+            base_position, base_quaternion, base_twist = self._base
+            q, v = state_from_ros(base_position, base_quaternion, base_twist, positions,
+                                  velocities)
+            tick = self.core.step(q, v)
+        except InputError as exc:
+            self._reject(exc)
+            return
+        except InvalidStateError as exc:
+            self._reject(exc, 'joint_state_')
+            return
+        self.health.ticked(tick)
+        self._publish(tick, msg.header.stamp)
+
+    def _check_stamps(self, stamp_ns):
+        """Refuse a tick whose joint state goes back in time or has no fresh base state."""
+        last, self._last_joint_stamp_ns = self._last_joint_stamp_ns, stamp_ns
+        if last is not None and stamp_ns < last:
+            self.core.reset()
+            raise InputError('stamp_backwards', f'joint_states stamp went back from {last} to '
+                             f'{stamp_ns} ns; state reset, next message starts afresh')
+        if self._base is None:
+            raise InputError('no_base_state', 'no valid base_state received yet')
+        age_ns = stamp_ns - self._base_stamp_ns
+        if abs(age_ns) > self.params.stale_timeout * 1e9:
+            raise InputError('stale_base_state', f'base_state is {age_ns * 1e-9:+.3f} s from '
+                             f'the joint state (stale_timeout {self.params.stale_timeout} s)')
+
+    def _publish(self, tick, stamp):
+        conditioning, self_motion, reduced = self._outputs
+        self._pub_conditioning.publish(fill_conditioning(conditioning, tick, stamp))
+        self._pub_self_motion.publish(fill_self_motion(self_motion, tick, stamp))
+        self._decimation_count += 1
+        if self._decimation_count >= self.params.reduced_dynamics_decimation:
+            self._decimation_count = 0
+            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
+        self.health.published()
+
+    def _publish_diagnostics(self):
+        now = self.get_clock().now()
+        self._pub_diagnostics.publish(self.health.report(now.nanoseconds, now.to_msg()))
+
+
+def main(args=None):
+    """``ros2 run ffm_dynamics dynamics_node``: exit 2 with one line for a bad parameter."""
+    rclpy.init(args=args)
+    try:
+        node = DynamicsNode()
+    except ParameterError as exc:
+        print(f'dynamics_node: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(2)
+    try:
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
