@@ -57,6 +57,12 @@ class RobotDescription:
         """Number of arm joints (the arm's degrees of freedom)."""
         return len(self.joint_names)
 
+    @property
+    def base_frame(self):
+        """Name of the base body's frame (the URDF's root link), the frame of the base twist."""
+        return next(f.name for f in self.model.frames
+                    if f.type == pin.FrameType.BODY and f.parentJoint == 1)
+
 
 def _robots_dir():
     """The ``robots`` folder of the installed example-robot-data package."""

@@ -1,0 +1,94 @@
+"""The node, as its own process over DDS, publishes exactly the core's Tick on the same inputs."""
+
+import numpy as np
+import pytest
+
+from ffm_dynamics.core import DynamicsCore, load_robot, state_from_ros
+
+from helpers.node_driver import PROBE_Q, PROBE_V, NodeDriver
+from helpers.robot_io import joint_state, odometry, random_states
+
+# Same computation on the same inputs in two processes: only float64 serialisation
+# (lossless) lies between them, so 1e-12 leaves room for nothing but libm differences.
+TOL = 1e-12
+T0 = 1_800_000_000_000_000_000
+DT = 2_000_000  # 2 ms between ticks, as a 500 Hz robot
+
+
+def _config_core():
+    """The robot and thresholds of config/ffm_dynamics.yaml (panda on a 100 kg bus)."""
+    robot = load_robot("panda", base_mass=100.0, base_com=[0.0, 0.0, 0.0],
+                       base_inertia=[10.0, 10.0, 10.0])
+    return robot, DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.02)
+
+
+def _matrix(msg):
+    return np.asarray(msg.data).reshape(msg.rows, msg.cols)
+
+
+def _assert_outputs_equal(out, tick):
+    c, s, r = out["conditioning"], out["self_motion"], out["reduced_dynamics"]
+    for field in ("sigma_g", "sigma_max", "kappa", "sigma_min_j", "lambda_j", "sigma_c2",
+                  "sigma_c3"):
+        assert getattr(c, field) == pytest.approx(getattr(tick, field), rel=TOL, abs=TOL), field
+    assert c.tier == int(tick.tier)
+    assert c.ticks_in_tier == tick.ticks_in_tier
+    np.testing.assert_allclose(s.n_hat, tick.n_hat, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(s.k_hat, tick.k_hat, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(s.z_a, tick.z_a, rtol=TOL, atol=TOL)
+    assert s.frozen == tick.frozen
+    assert s.mu_k == pytest.approx(tick.mu_k, rel=TOL)
+    assert s.ruler_alignment == pytest.approx(tick.ruler_alignment, rel=TOL)
+    assert r.mass == pytest.approx(tick.mass, rel=TOL)
+    np.testing.assert_allclose([r.v_c.x, r.v_c.y, r.v_c.z], tick.v_c, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(r.nu_e_oplus, tick.nu_e_oplus, rtol=TOL, atol=TOL)
+    assert r.zeta == pytest.approx(tick.zeta, rel=TOL, abs=TOL)
+    for field, value in (("gamma", tick.gamma), ("gamma_dot", tick.gamma_ext_dot),
+                         ("m_hat", tick.m_hat), ("c_hat", tick.c_hat),
+                         ("m_breve", tick.m_breve), ("c_breve", tick.c_breve),
+                         ("c_c", tick.c_c)):
+        scale = max(1.0, float(np.abs(value).max()))
+        np.testing.assert_allclose(_matrix(getattr(r, field)), value, rtol=TOL,
+                                   atol=TOL * scale, err_msg=field)
+    assert r.decoupling_residual == pytest.approx(tick.decoupling_residual, rel=TOL, abs=TOL)
+
+
+def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
+    robot, core = _config_core()
+    driver = NodeDriver()
+    try:
+        for k, (q, v) in enumerate(random_states(robot.model, 25, seed=7)):
+            ns = T0 + k * DT
+            driver.base(odometry(q, v, ns - DT // 2))
+            # Joints permuted and an extra joint: matching is by name.
+            msg = joint_state(robot.joint_names, q, v, ns, order=[6, 0, 5, 1, 4, 2, 3],
+                              extra=[("panda_finger_joint1", 0.01, 0.0)])
+            out = driver.tick(msg)
+            if k == 0:
+                for _ in range(driver.probe_answers()):
+                    core.step(PROBE_Q, PROBE_V)
+            tick = core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
+            _assert_outputs_equal(out, tick)
+            for o in out.values():
+                assert (o.header.stamp.sec, o.header.stamp.nanosec) == divmod(ns, 10**9)
+            assert out["conditioning"].header.frame_id == "panda_link0"
+            assert out["reduced_dynamics"].header.frame_id == "world"
+            assert list(out["self_motion"].joint_names) == list(robot.joint_names)
+    finally:
+        driver.close()
+
+
+def test_remapped_inputs_and_namespace():
+    robot, core = _config_core()
+    driver = NodeDriver("-r", "__ns:=/robot1", "-r", "joint_states:=/arm/joint_states",
+                        "-r", "base_state:=/bus/odom", node_ns="/robot1/ffm_dynamics",
+                        joint_topic="/arm/joint_states", base_topic="/bus/odom")
+    try:
+        q, v = random_states(robot.model, 1, seed=3)[0]
+        driver.base(odometry(q, v, T0))
+        out = driver.tick(joint_state(robot.joint_names, q, v, T0))
+        for _ in range(driver.probe_answers()):
+            core.step(PROBE_Q, PROBE_V)
+        _assert_outputs_equal(out, core.step(q, v))
+    finally:
+        driver.close()
