@@ -4,7 +4,7 @@ The simulator must run exactly the robot the dynamics node loads, so the MJCF is
 the ``pinocchio.Model`` that :func:`ffm_dynamics.core.load_robot` returns (locked joints
 already removed, base inertia override already applied), not from the URDF a second time:
 
-- one MuJoCo body per Pinocchio joint, named after the joint's link (its first BODY frame);
+- one MuJoCo body per Pinocchio joint, named after the joint's link (:func:`_link_name`);
   the body frame is the joint frame, placed by ``model.jointPlacements`` (``pos``, ``quat``
   w-first) in its parent's frame;
 - the body's inertial is the joint's ``model.inertias`` entry (mass [kg], CoM [m] and the full
@@ -54,6 +54,7 @@ class MjRobot:
         model: the compiled ``mujoco.MjModel``.
         xml: the MJCF text it was compiled from (placeholder inertials included).
         base_body: MuJoCo id of the free-flying base body.
+        joint_bodies: MuJoCo body id of each Pinocchio joint (index 0: the world, 0).
         base_frame: name of the base link (Pinocchio BODY frame of the root joint).
         joint_names: the arm joints, in Pinocchio's velocity order.
         qpos_adr: for each arm joint, its index in MuJoCo's ``qpos``.
@@ -65,6 +66,7 @@ class MjRobot:
     model: mujoco.MjModel
     xml: str
     base_body: int
+    joint_bodies: np.ndarray
     base_frame: str
     joint_names: tuple
     qpos_adr: np.ndarray
@@ -79,11 +81,22 @@ def _num(values):
 
 
 def _link_name(model, joint_id):
-    """Return the name of the link a joint moves (its first BODY frame), else the joint's."""
+    """Return the name of the link a joint moves, else the joint's name.
+
+    That is its first BODY frame not named ``world``: URDFs that bolt the robot to the ground
+    (xarm7, ur5) start with a ``world`` link, which in a free-flying robot is just part of the
+    base, and the name is reserved for the inertial frame (REP 105) and by MuJoCo.
+    """
     for frame in model.frames:
-        if frame.parentJoint == joint_id and frame.type == pin.FrameType.BODY:
+        if (frame.parentJoint == joint_id and frame.type == pin.FrameType.BODY
+                and frame.name != 'world'):
             return frame.name
     return model.names[joint_id]
+
+
+def base_frame_name(model):
+    """Name of the base link of a free-flyer model (e.g. ``panda_link0``, ``link_base``)."""
+    return _link_name(model, 1)
 
 
 def _joint_kind(model, joint_id):
@@ -117,7 +130,7 @@ def _principal(inertia):
 
 
 def _mujoco_accepts(inertia):
-    """Whether MuJoCo's compiler accepts this ``pin.Inertia`` as a moving body's inertial."""
+    """Whether to give MuJoCo's compiler this ``pin.Inertia`` (a test stricter than its own)."""
     moments = np.linalg.eigvalsh(inertia.inertia)
     a, b, c = moments
     floor = _MIN_MARGIN * MJ_MINVAL
@@ -137,6 +150,9 @@ def _inertial_xml(inertia):
 
 def mjcf_from_model(model, *, timestep=1e-3, integrator='RK4', name='ffm_robot'):
     """Return MJCF text for a Pinocchio model whose root joint is a free flyer.
+
+    Bodies whose inertia MuJoCo would reject carry a unit placeholder inertial here;
+    :func:`build_mujoco` writes their exact inertia into the compiled model.
 
     Args:
         model: ``pinocchio.Model`` with ``JointModelFreeFlyer`` as joint 1 (identity placement).
@@ -231,7 +247,8 @@ def build_mujoco(model, *, timestep=1e-3, integrator='RK4'):
         model=mj_model,
         xml=xml,
         base_body=body_ids[1],
-        base_frame=_link_name(model, 1),
+        joint_bodies=np.array([0] + [body_ids[j] for j in range(1, model.njoints)], dtype=int),
+        base_frame=base_frame_name(model),
         joint_names=tuple(model.names[j] for j in arm),
         qpos_adr=np.array([mj_model.jnt_qposadr[j] for j in mj_joint], dtype=int),
         dof_adr=np.array([mj_model.jnt_dofadr[j] for j in mj_joint], dtype=int),

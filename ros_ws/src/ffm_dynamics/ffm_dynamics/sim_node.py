@@ -1,0 +1,251 @@
+"""``sim_node``: the MuJoCo free-flying robot as a ROS 2 node.
+
+Simulates the robot the dynamics node loads (same robot parameters), its arm tracking the
+scripted pass near a singularity of :mod:`ffm_dynamics.sim.trajectory`, and publishes
+(relative names, reliable, depth 10, so best-effort and reliable subscribers both connect):
+
+- ``joint_states`` (``sensor_msgs/JointState``): arm joint positions [rad or m], velocities
+  [rad/s or m/s] and the tracker's torques as effort [N m or N];
+- ``base_state`` (``nav_msgs/Odometry``): the base pose in ``world_frame``, the base twist in
+  the base frame (``child_frame_id`` = the base link's name), Pinocchio's free-flyer velocity;
+- ``/clock`` (``rosgraph_msgs/Clock``) when ``publish_clock`` is true.
+
+Every message of one publish carries the same stamp: the node's clock at start plus the
+simulated time, which follows the wall clock when ``real_time`` is true and runs ahead of it
+otherwise (then use ``/clock`` and ``use_sim_time`` on the consumers). The simulation takes
+``round(1 / (publish_rate * timestep))`` physics steps between publishes. With ``duration``
+> 0 the node exits 0 after that much simulated time.
+"""
+
+import sys
+import threading
+import time
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
+from .core import load_robot
+from .sim.mjcf import INTEGRATORS
+from .sim.simulator import Simulator
+from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
+                             DEFAULT_SIGMA_TURN, plan_pass)
+
+#: Behind the schedule by more than this [s] (a stalled machine), real time is re-anchored
+#: instead of catching up in a burst.
+MAX_LAG = 0.1
+
+_DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
+_STRING_ARRAY = ParameterType.PARAMETER_STRING_ARRAY
+
+
+def _range(low, high):
+    return [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
+
+
+# name: (default, or the type of a parameter left unset; description; extra descriptor fields)
+PARAMETERS = {
+    'robot': ('panda', 'example-robot-data robot name (panda, xarm7, ur5); used when '
+              'robot_description and urdf_path are empty', {}),
+    'urdf_path': ('', 'URDF file to load; used when robot_description is empty', {}),
+    'robot_description': ('', 'URDF XML; takes precedence over urdf_path and robot', {}),
+    'ee_frame': ('', "end-effector frame; empty: the robot's default", {}),
+    'locked_joints': (Parameter.Type.STRING_ARRAY,
+                      "arm joints fixed at neutral; unset: the robot's default", {}),
+    'base_mass': (100.0, 'base body mass [kg]; 0 keeps the whole URDF base inertia',
+                  {'floating_point_range': _range(0.0, 1.0e9)}),
+    'base_com': (Parameter.Type.DOUBLE_ARRAY,
+                 "base CoM in the base frame [m] (3); unset: the URDF's", {}),
+    'base_inertia': ([10.0, 10.0, 10.0],
+                     'base inertia about its CoM [kg m^2]: diagonal (3) or row-major (9)', {}),
+    'publish_rate': (500.0, 'joint_states and base_state rate [Hz]',
+                     {'floating_point_range': _range(1.0, 10000.0)}),
+    'real_time': (True, 'pace the simulation to the wall clock; false: as fast as possible',
+                  {}),
+    'publish_clock': (False, 'publish the simulated time on /clock', {}),
+    'duration': (0.0, 'simulated time after which the node exits [s]; 0: run until stopped',
+                 {'floating_point_range': _range(0.0, 1.0e9)}),
+    'world_frame': ('world', 'frame of the base pose (header.frame_id of base_state)', {}),
+    'timestep': (1e-3, 'physics time step [s]', {'floating_point_range': _range(1e-5, 1e-2)}),
+    'integrator': ('RK4', f'MuJoCo integrator: {", ".join(INTEGRATORS)}', {}),
+    'home': (Parameter.Type.DOUBLE_ARRAY,
+             "arm start configuration [rad or m]; unset: the robot's default", {}),
+    'target': (Parameter.Type.DOUBLE_ARRAY,
+               'far end of the joint-space line toward a singularity [rad or m]; unset: zeros',
+               {}),
+    'sigma_turn': (DEFAULT_SIGMA_TURN, 'sigma_G at which the arm turns back (below the '
+                   "dynamics node's sigma_c3 so all three tiers occur)",
+                   {'floating_point_range': _range(0.0, 1.0e3)}),
+    'period': (DEFAULT_PERIOD, 'duration of one pass home -> near-singular -> home [s]',
+               {'floating_point_range': _range(0.1, 1.0e6)}),
+    'kp': (DEFAULT_KP, 'tracker position gain [1/s^2]',
+           {'floating_point_range': _range(0.0, 1.0e6)}),
+    'kd': (DEFAULT_KD, 'tracker velocity gain [1/s]',
+           {'floating_point_range': _range(0.0, 1.0e4)}),
+}
+
+
+def _descriptor_type(default):
+    """ParameterType of a parameter left unset, else None (inferred from its default)."""
+    if not isinstance(default, Parameter.Type):
+        return None
+    return {Parameter.Type.STRING_ARRAY: _STRING_ARRAY,
+            Parameter.Type.DOUBLE_ARRAY: _DOUBLE_ARRAY}[default]
+
+
+class SimNode(Node):
+    """The simulator node: parameters, the simulation, its publishers and its pacing loop.
+
+    Raises ``ValueError`` from the constructor when a parameter is unusable, with a message
+    naming it.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('sim_node', **kwargs)
+        p = {}
+        for name, (default, text, extra) in PARAMETERS.items():
+            kind = _descriptor_type(default)
+            descriptor = ParameterDescriptor(description=text, read_only=True, **extra)
+            if kind is not None:
+                descriptor.type = kind
+            p[name] = self.declare_parameter(name, default, descriptor).value
+        self.robot = self._load_robot(p)
+        if p['integrator'] not in INTEGRATORS:
+            raise ValueError(f"integrator={p['integrator']!r} is not one of {INTEGRATORS}")
+        try:
+            motion = plan_pass(self.robot, home=p['home'], target=p['target'],
+                               sigma_turn=p['sigma_turn'], period=p['period'],
+                               name=p['robot'] if self._source_kind(p) == 'name' else None)
+        except ValueError as exc:
+            raise ValueError(f'trajectory (home, target, sigma_turn): {exc}') from exc
+        self.motion = motion
+        self.sim = Simulator(self.robot, timestep=p['timestep'], integrator=p['integrator'],
+                             tracker=ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
+        self.sim.reset(motion.home)
+        self.steps_per_publish = max(1, round(1.0 / (p['publish_rate'] * self.sim.timestep)))
+        self.period = self.steps_per_publish * self.sim.timestep
+        self.real_time = p['real_time']
+        self.duration = p['duration']
+        self.world_frame = p['world_frame']
+        qos = QoSProfile(depth=10)
+        self.joint_pub = self.create_publisher(JointState, 'joint_states', qos)
+        self.base_pub = self.create_publisher(Odometry, 'base_state', qos)
+        self.clock_pub = (self.create_publisher(Clock, '/clock', qos)
+                          if p['publish_clock'] else None)
+        self.start_ns = self.get_clock().now().nanoseconds
+        self.published = 0
+        self.get_logger().info(
+            f'simulating {self.robot.source} ({self.robot.n} joints, base '
+            f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '
+            f'publishing every {self.period * 1e3:g} ms, '
+            f'{"real time" if self.real_time else "as fast as possible"}; turning at '
+            f'{motion.depth:.4f} of the way to the target (sigma_G = {p["sigma_turn"]:g})')
+
+    @staticmethod
+    def _source_kind(p):
+        if p['robot_description']:
+            return 'string'
+        if p['urdf_path']:
+            return 'path'
+        return 'name'
+
+    def _load_robot(self, p):
+        """The robot from the parameters, exactly as :func:`load_robot` builds it."""
+        kind = self._source_kind(p)
+        source = {'string': {'urdf_string': p['robot_description']},
+                  'path': {'urdf_path': p['urdf_path']},
+                  'name': {'name': p['robot']}}[kind]
+        inertia = {}
+        if p['base_mass'] > 0.0:
+            values = np.asarray(p['base_inertia'], dtype=float)
+            if values.size not in (3, 9):
+                raise ValueError(f"base_inertia={list(p['base_inertia'])!r} must have 3 or 9 "
+                                 'values [kg m^2]')
+            inertia = {'base_mass': p['base_mass'], 'base_com': p['base_com'],
+                       'base_inertia': values if values.size == 3 else values.reshape(3, 3)}
+        locked = p['locked_joints']
+        return load_robot(**source, ee_frame=p['ee_frame'] or None,
+                          locked_joints=None if locked is None else tuple(locked), **inertia)
+
+    def publish(self):
+        """Publish the current state on joint_states, base_state (and /clock)."""
+        q, v = self.sim.state()
+        stamp = stamp_from_ns(self.start_ns + round(self.sim.time * 1e9))
+        n = self.sim.n
+        self.joint_pub.publish(joint_state_msg(
+            self.sim.joint_names, q[7:7 + n], v[6:6 + n], self.sim.effort, stamp))
+        self.base_pub.publish(odometry_msg(
+            q[0:3], q[3:7], v[0:3], v[3:6], stamp, self.world_frame, self.sim.base_frame))
+        if self.clock_pub is not None:
+            self.clock_pub.publish(Clock(clock=stamp))
+        self.published += 1
+
+    def run(self):
+        """Step and publish until shut down (or ``duration`` of simulated time has passed)."""
+        self.publish()
+        anchor = time.monotonic()
+        anchored_at = 0
+        lagged = 0
+        while rclpy.ok():
+            if self.duration > 0.0 and self.sim.time >= self.duration - 0.5 * self.period:
+                return
+            self.sim.step(self.steps_per_publish)
+            self.publish()
+            if not self.real_time:
+                continue
+            deadline = anchor + (self.published - anchored_at) * self.period
+            delay = deadline - time.monotonic()
+            if delay > 0.0:
+                time.sleep(delay)
+            elif delay < -MAX_LAG:
+                lagged += 1
+                anchor, anchored_at = time.monotonic(), self.published
+                self.get_logger().warning(
+                    f'{-delay:.3f} s behind real time; re-anchored ({lagged} times so far)',
+                    throttle_duration_sec=5.0)
+
+
+def _serve(executor):
+    """Serve the node's services (parameters) until the executor or the context shuts down."""
+    try:
+        executor.spin()
+    except ExternalShutdownException:
+        pass
+
+
+def main(args=None):
+    """Console script ``sim_node``: returns 0 on a clean stop, 1 on a bad parameter."""
+    rclpy.init(args=args)
+    node = None
+    executor = SingleThreadedExecutor()
+    spinner = threading.Thread(target=_serve, args=(executor,), name='sim_node_services')
+    try:
+        node = SimNode()
+        executor.add_node(node)
+        spinner.start()
+        node.run()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ValueError as exc:
+        print(f'sim_node: {exc}', file=sys.stderr)
+        return 1
+    finally:
+        executor.shutdown(timeout_sec=1.0)
+        if spinner.is_alive():
+            spinner.join()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
