@@ -6,7 +6,8 @@ import pytest
 
 from ffm_dynamics.core import load_robot
 
-BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
+# As config/ffm_dynamics.yaml: a 100 kg bus, CoM at the base origin, inertia diag(10, 10, 10).
+BUS = {'base_mass': 100.0, 'base_com': [0.0, 0.0, 0.0], 'base_inertia': [10.0, 10.0, 10.0]}
 
 # The three shipped robots, each with its URDF base and on a 100 kg bus.
 CASES = [(name, base) for name in ('panda', 'xarm7', 'ur5') for base in ('urdf', 'bus')]

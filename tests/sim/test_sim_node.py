@@ -120,7 +120,7 @@ def test_stops_by_itself_after_its_duration():
 
 
 @pytest.mark.parametrize('param, needle', [
-    ('robot:=nope', "unknown robot 'nope'"),
+    ('robot:=nope', "parameter 'robot': value 'nope'"),
     ('home:=[0.0, 1.0]', 'home has 2 values'),
     ('integrator:=leapfrog', "integrator='leapfrog'"),
 ])

@@ -19,6 +19,7 @@ from .core import (ROBOTS, RobotConfigError, UnknownFrameError, UnknownJointErro
 from .core import ParameterError as CoreParameterError
 
 __all__ = ['ParameterError', 'declare_robot_parameters', 'declare_dynamics_parameters',
+           'example_robot_name',
            'load_robot_from_parameters', 'read_dynamics_parameters', 'DynamicsParameters']
 
 TICK_MODES = ('joint_state', 'timer')
@@ -121,6 +122,13 @@ def _value(node, name):
         return node.get_parameter(name).value
     except Exception:  # noqa: BLE001 - rclpy's ParameterUninitializedException
         return None
+
+
+def example_robot_name(node):
+    """The example-robot-data name the robot comes from, or None for a URDF source."""
+    if _value(node, 'robot_description') or _value(node, 'urdf_path'):
+        return None
+    return _value(node, 'robot')
 
 
 def load_robot_from_parameters(node):

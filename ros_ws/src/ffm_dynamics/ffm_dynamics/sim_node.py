@@ -1,6 +1,7 @@
 """``sim_node``: the MuJoCo free-flying robot as a ROS 2 node.
 
-Simulates the robot the dynamics node loads (same robot parameters), its arm tracking the
+Simulates the robot the dynamics node loads (the same robot parameters, read by the same
+code: :mod:`ffm_dynamics.params`), its arm tracking the
 scripted pass near a singularity of :mod:`ffm_dynamics.sim.trajectory`, and publishes
 (relative names, reliable, depth 10, so best-effort and reliable subscribers both connect):
 
@@ -21,7 +22,6 @@ import sys
 import threading
 import time
 
-import numpy as np
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -33,7 +33,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
-from .core import load_robot
+from .params import declare_robot_parameters, example_robot_name, load_robot_from_parameters
 from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
 from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
@@ -53,19 +53,6 @@ def _range(low, high):
 
 # name: (default, or the type of a parameter left unset; description; extra descriptor fields)
 PARAMETERS = {
-    'robot': ('panda', 'example-robot-data robot name (panda, xarm7, ur5); used when '
-              'robot_description and urdf_path are empty', {}),
-    'urdf_path': ('', 'URDF file to load; used when robot_description is empty', {}),
-    'robot_description': ('', 'URDF XML; takes precedence over urdf_path and robot', {}),
-    'ee_frame': ('', "end-effector frame; empty: the robot's default", {}),
-    'locked_joints': (Parameter.Type.STRING_ARRAY,
-                      "arm joints fixed at neutral; unset: the robot's default", {}),
-    'base_mass': (100.0, 'base body mass [kg]; 0 keeps the whole URDF base inertia',
-                  {'floating_point_range': _range(0.0, 1.0e9)}),
-    'base_com': (Parameter.Type.DOUBLE_ARRAY,
-                 "base CoM in the base frame [m] (3); unset: the URDF's", {}),
-    'base_inertia': ([10.0, 10.0, 10.0],
-                     'base inertia about its CoM [kg m^2]: diagonal (3) or row-major (9)', {}),
     'publish_rate': (500.0, 'joint_states and base_state rate [Hz]',
                      {'floating_point_range': _range(1.0, 10000.0)}),
     'real_time': (True, 'pace the simulation to the wall clock; false: as fast as possible',
@@ -110,6 +97,8 @@ class SimNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('sim_node', **kwargs)
+        declare_robot_parameters(self)
+        self.robot = load_robot_from_parameters(self)
         p = {}
         for name, (default, text, extra) in PARAMETERS.items():
             kind = _descriptor_type(default)
@@ -117,13 +106,12 @@ class SimNode(Node):
             if kind is not None:
                 descriptor.type = kind
             p[name] = self.declare_parameter(name, default, descriptor).value
-        self.robot = self._load_robot(p)
         if p['integrator'] not in INTEGRATORS:
             raise ValueError(f"integrator={p['integrator']!r} is not one of {INTEGRATORS}")
         try:
             motion = plan_pass(self.robot, home=p['home'], target=p['target'],
                                sigma_turn=p['sigma_turn'], period=p['period'],
-                               name=p['robot'] if self._source_kind(p) == 'name' else None)
+                               name=example_robot_name(self))
         except ValueError as exc:
             raise ValueError(f'trajectory (home, target, sigma_turn): {exc}') from exc
         self.motion = motion
@@ -148,32 +136,6 @@ class SimNode(Node):
             f'publishing every {self.period * 1e3:g} ms, '
             f'{"real time" if self.real_time else "as fast as possible"}; turning at '
             f'{motion.depth:.4f} of the way to the target (sigma_G = {p["sigma_turn"]:g})')
-
-    @staticmethod
-    def _source_kind(p):
-        if p['robot_description']:
-            return 'string'
-        if p['urdf_path']:
-            return 'path'
-        return 'name'
-
-    def _load_robot(self, p):
-        """The robot from the parameters, exactly as :func:`load_robot` builds it."""
-        kind = self._source_kind(p)
-        source = {'string': {'urdf_string': p['robot_description']},
-                  'path': {'urdf_path': p['urdf_path']},
-                  'name': {'name': p['robot']}}[kind]
-        inertia = {}
-        if p['base_mass'] > 0.0:
-            values = np.asarray(p['base_inertia'], dtype=float)
-            if values.size not in (3, 9):
-                raise ValueError(f"base_inertia={list(p['base_inertia'])!r} must have 3 or 9 "
-                                 'values [kg m^2]')
-            inertia = {'base_mass': p['base_mass'], 'base_com': p['base_com'],
-                       'base_inertia': values if values.size == 3 else values.reshape(3, 3)}
-        locked = p['locked_joints']
-        return load_robot(**source, ee_frame=p['ee_frame'] or None,
-                          locked_joints=None if locked is None else tuple(locked), **inertia)
 
     def publish(self):
         """Publish the current state on joint_states, base_state (and /clock)."""
