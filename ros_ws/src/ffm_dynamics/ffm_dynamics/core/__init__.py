@@ -2,7 +2,7 @@
 
 Typical use::
 
-    from ffm_dynamics.core import DynamicsCore, load_robot
+    from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS
     robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
     core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS['panda'])
     tick = core.step(q, v)

@@ -8,43 +8,41 @@ Implementation notes (all exact, see "Structure worth exploiting" there):
 - Gamma is built from Pinocchio's CoM Jacobian ``Jcom = Ag[:3] / m`` (world frame) and the
   EE Jacobian ``J_e`` (LOCAL): ``R_wb = Jcom[:, :3]``, ``R_eb = J_e[:3, :3]``,
   ``Gamma[6:12] = J_e - [R_ec; 0] Jcom``.
-- ``Gamma_ext^-1`` is assembled block-wise from the n x n inverse of ``A = [J_oplus; z_q^T]``,
-  ``A^-1 = [J^+ - n w^T / alpha, n / alpha]`` with ``J^+`` the pseudo-inverse of J_oplus,
-  ``n`` its current null vector, ``w^T = z_q^T J^+`` and ``alpha = z_a^T k(q)``. This is
-  ``[Gamma^{+M}, k_hat]`` when the ruler is fresh and the exact inverse of ``Gamma_ext`` with
-  a frozen ruler. ``z_a[0:3] = 0`` is imposed (it holds exactly: k_hat has no linear momentum).
-- Singular values of J_oplus below ``INVERSE_FLOOR * s_max`` and ``|alpha|`` below
-  ``INVERSE_FLOOR`` are raised to those floors in ``Gamma_ext^-1`` so that every output stays
-  finite at an exact singularity (where M_hat is undefined); above them the inverse is exact.
+- ``Gamma_ext^-1`` is the LU inverse of ``Gamma_ext`` (``[Gamma^{+M}, k_hat]`` to round-off
+  when the ruler is fresh; the exact inverse with a frozen one). ``z_a[0:3] = 0`` is imposed
+  (it holds exactly: k_hat carries no linear momentum).
+- Near an exact singularity (``sigma_G < LU_FLOOR sigma_max`` or ``|alpha| < LU_FLOOR``,
+  ``alpha = z_a^T k(q)``) it is assembled block-wise instead, from the n x n inverse of
+  ``A = [J_oplus; z_q^T]``, ``A^-1 = [J^+ - n w^T / alpha, n / alpha]`` with ``J^+`` the
+  pseudo-inverse of J_oplus, ``n`` its current null vector and ``w^T = z_q^T J^+``; there
+  singular values below ``INVERSE_FLOOR * max(s_max, 1)`` and ``|alpha|`` below
+  ``INVERSE_FLOOR`` are raised to those floors, so that every output stays finite where
+  M_hat is undefined.
 """
 
 import numpy as np
 import pinocchio as pin
 
 from .errors import ParameterError
-from .linalg import singular_values, svd_full
+from .linalg import inverse, singular_values, svd_full
 from .state import validate_state
 from .tick import Tick
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier, select_tier
 
-__all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
+__all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
 
 INVERSE_FLOOR = 1e-9
+LU_FLOOR = 1e-7
 _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
 _EPS = np.finfo(float).eps
+_TINY = np.finfo(float).tiny
 
 
 def _skew(w):
     """The 3 x 3 matrix of ``w x``."""
     x, y, z = w.tolist()
     return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
-
-
-def _readonly(a):
-    a = a.copy()
-    a.flags.writeable = False
-    return a
 
 
 class DynamicsCore:
@@ -80,11 +78,15 @@ class DynamicsCore:
         self._gamma_template[3:6, 3:6] = np.eye(3)
         self._inv_template = np.zeros((nv, ne))
         self._inv_template[3:6, 3:6] = np.eye(3)
-        mask = np.ones((ne, ne), dtype=bool)
+        mask = np.ones((ne, ne), dtype=bool)  # the off-diagonal blocks of M_hat
         mask[:3, :3] = False
         mask[3:12, 3:12] = False
         mask[12:, 12:] = False
-        self._offdiag = mask
+        self._offdiag = np.flatnonzero(mask)
+        self._ag = self._data.Ag
+        self._p_bc_index = np.ravel_multi_index(((2, 0, 1), (4, 5, 3)), (3, nv))
+        self._h_template = np.zeros((6, 9))
+        self._h_template[:, 3:] = -np.eye(6)
         self.reset()
 
     @property
@@ -108,6 +110,37 @@ class DynamicsCore:
         self._n_prev = None
         self._store = None
 
+    def _structured_inverse(self, gamma_ext, j_pinv, n_cur, alpha):
+        """Gamma_ext^-1 block-wise from ``j_pinv`` (floored J_oplus^+) and the null vector.
+
+        Used near an exact singularity, where LU would overflow: with singular values and
+        ``alpha`` floored, every entry stays finite. Rows of ``qdot`` first:
+        ``[0, X - p_zeta row, p_zeta]`` with ``X = [-J^+ G_wb, J^+]``, then ``v_b`` from
+        ``v_b = R_wb^T v_c + p_bc^x w_b - Jbar_v qdot``.
+        """
+        inv = self._inv_template.copy()
+        h = self._h_template.copy()
+        h[:, :3] = gamma_ext[6:12, 3:6]
+        x = j_pinv @ h
+        x *= -1.0
+        if n_cur is not None:
+            if abs(alpha) < INVERSE_FLOOR:
+                alpha = INVERSE_FLOOR if alpha >= 0.0 else -INVERSE_FLOOR
+            z_a = gamma_ext[12]
+            p_zeta = n_cur / alpha
+            row = z_a[6:] @ x
+            row[:3] += z_a[3:6]
+            x -= p_zeta[:, None] * row
+            inv[6:, 12] = p_zeta
+        inv[6:, 3:12] = x
+        r_bw = gamma_ext[:3, :3].T
+        jbar_full = r_bw @ gamma_ext[:3]
+        inv[:3] = jbar_full[:, 6:] @ inv[6:]
+        inv[:3] *= -1.0
+        inv[:3, :3] = r_bw
+        inv[:3, 3:6] -= jbar_full[:, 3:6]
+        return inv
+
     def step(self, q, v):
         """One tick at configuration ``q`` (7+n) and velocity ``v`` (6+n); returns a Tick.
 
@@ -120,11 +153,11 @@ class DynamicsCore:
         d_ag = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         j_e = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
         dj_e = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
-        jcom = data.Ag[:3] * self._inv_mass
+        jcom = self._ag[:3] * self._inv_mass
         djcom = d_ag[:3] * self._inv_mass
 
-        r_wb = jcom[:, :3]
-        r_bw = r_wb.T
+        # Gamma and its time derivative (rows 0:3 CoM, 3:6 base rate, 6:12 nu_e_oplus).
+        r_bw = jcom[:, :3].T
         r_ec = j_e[:3, :3] @ r_bw
         gamma_ext = self._gamma_template.copy()
         gamma = gamma_ext[:12]
@@ -132,19 +165,18 @@ class DynamicsCore:
         gamma[6:12] = j_e
         g_jcom = r_ec @ jcom
         gamma[6:9] -= g_jcom
-        gamma_ext_dot = np.zeros_like(gamma_ext)
+        gamma_ext_dot = np.zeros(gamma_ext.shape)
         gamma_dot = gamma_ext_dot[:12]
         gamma_dot[:3] = djcom
         gamma_dot[6:12] = dj_e
-        w_e = j_e[3:] @ v
-        gamma_dot[6:9] -= r_ec @ djcom - _skew(w_e) @ g_jcom
+        gamma_dot[6:9] -= r_ec @ djcom - _skew(j_e[3:] @ v) @ g_jcom
 
         j_oplus = gamma[6:12, 6:]
         u, s, vt = svd_full(j_oplus)
         sg = singular_values(gamma)
         sigma_g, sigma_max = float(sg[-1]), float(sg[0])
-        kappa = sigma_max / max(sigma_g, sigma_max * _EPS, np.finfo(float).tiny)
-        jbar_full = r_bw @ jcom
+        kappa = sigma_max / max(sigma_g, sigma_max * _EPS, _TINY)
+        jbar_full = r_bw @ jcom  # [E, -p_bc^x, Jbar_v]
         jbar_v = jbar_full[:, 6:]
 
         tier = select_tier(sigma_g, self._tier, th)
@@ -155,8 +187,8 @@ class DynamicsCore:
         frozen = tier == Tier.FROZEN
 
         vt_r = vt[:6].T
-        s_inv = 1.0 / np.maximum(s, INVERSE_FLOOR * max(s[0], 1.0))
-        j_pinv = (vt_r * s_inv) @ u.T
+        s_floor = INVERSE_FLOOR * max(float(s[0]), 1.0)
+        j_pinv = (vt_r * (1.0 / np.maximum(s, s_floor))) @ u.T
         if frozen:
             j_inv, lambda_j = store[0], store[1]
         elif tier == Tier.EXACT:
@@ -165,90 +197,83 @@ class DynamicsCore:
             lambda_j = th.lambda_j
             j_inv = (vt_r * (s / (s * s + lambda_j * lambda_j))) @ u.T
 
-        inv = self._inv_template.copy()
-        g_wb = gamma[6:12, 3:6]
+        alpha = 1.0
         if self._redundant:
-            n_cur = vt[6]
+            n_hat = vt[6]
             ref = self._n_prev
             if ref is None:
-                if n_cur[np.argmax(np.abs(n_cur))] < 0.0:
-                    n_cur = -n_cur
-            elif n_cur @ ref < 0.0:
-                n_cur = -n_cur
-            k_cur = np.empty(self._nv)
-            k_cur[:3] = -(jbar_v @ n_cur)
-            k_cur[3:6] = 0.0
-            k_cur[6:] = n_cur
+                if n_hat[np.argmax(np.abs(n_hat))] < 0.0:
+                    n_hat = -n_hat
+            elif n_hat @ ref < 0.0:
+                n_hat = -n_hat
             if frozen:
-                n_hat, k_hat, z_a = store[2], store[3], store[4]
+                z_a = store[4]
+                alpha = float(z_a[6:] @ n_hat)
+                n_cur, n_hat, k_hat = n_hat, store[2], store[3]
             else:
-                n_hat, k_hat = n_cur, k_cur
+                k_hat = np.zeros(self._nv)
+                k_hat[:3] = jbar_v @ n_hat
+                k_hat[:3] *= -1.0
+                k_hat[6:] = n_hat
                 mk = mass_matrix @ k_hat
                 mu_fresh = float(k_hat @ mk)
                 z_a = mk / mu_fresh
                 z_a[:3] = 0.0
+                n_cur = n_hat
             gamma_ext[12] = z_a
-            z_q = z_a[6:]
-            alpha = float(z_a @ k_cur)
-            if abs(alpha) < INVERSE_FLOOR:
-                alpha = INVERSE_FLOOR if alpha >= 0.0 else -INVERSE_FLOOR
-            p_zeta = n_cur / alpha
-            p_nu = j_pinv - np.outer(p_zeta, z_q @ j_pinv)
-            inv[6:, 3:6] = -(p_nu @ g_wb) - np.outer(p_zeta, z_a[3:6])
-            inv[6:, 6:12] = p_nu
-            inv[6:, 12] = p_zeta
-        else:
-            inv[6:, 3:6] = -(j_pinv @ g_wb)
-            inv[6:, 6:12] = j_pinv
-        inv[:3] = -(jbar_v @ inv[6:])
-        inv[:3, :3] = r_bw
-        inv[:3, 3:6] -= jbar_full[:, 3:6]
+        inv = None
+        if sigma_g > LU_FLOOR * sigma_max and abs(alpha) > LU_FLOOR:
+            inv = inverse(gamma_ext)
+        if inv is None:
+            inv = self._structured_inverse(gamma_ext, j_pinv, n_cur if self._redundant else None,
+                                           alpha)
 
         if self._redundant and not frozen:
-            n_dot = -(j_pinv @ (gamma_dot[6:12, 6:] @ n_hat))
-            t = djcom[:, 6:] @ n_hat + jcom[:, 6:] @ n_dot
-            k_dot = np.empty(self._nv)
-            k_dot[:3] = _skew(v[3:6]) @ k_hat[:3]
-            k_dot[:3] -= r_bw @ t
-            k_dot[3:6] = 0.0
-            k_dot[6:] = n_dot
-            a = coriolis @ k_hat + k_hat @ coriolis
-            b = mass_matrix @ k_dot
-            mu_dot = 2.0 * float(k_hat @ b) + float(k_hat @ a)
-            z_dot = (a + b - z_a * mu_dot) / mu_fresh
+            # z_a_dot from Mdot = C + C^T, n_dot = -J^+ Jdot_oplus n and, differentiating
+            # Jcom k_hat = 0, k_dot = [-R_bw (dJcom k_hat + Jcom[:, 6:] n_dot); 0; n_dot].
+            k_dot = np.zeros(self._nv)
+            k_dot[6:] = j_pinv @ (gamma_dot[6:12, 6:] @ n_hat)
+            k_dot[6:] *= -1.0
+            k_dot[:3] = r_bw @ (djcom @ k_hat + jcom @ k_dot)
+            k_dot[:3] *= -1.0
+            z_dot = gamma_ext_dot[12]
+            np.matmul(mass_matrix, k_dot, out=z_dot)
+            z_dot += coriolis @ k_hat
+            mu_dot = 2.0 * float(k_hat @ z_dot)
+            z_dot += k_hat @ coriolis
+            z_dot -= z_a * mu_dot
+            z_dot *= 1.0 / mu_fresh
             z_dot[:3] = 0.0
-            gamma_ext_dot[12] = z_dot
 
         m_inv = mass_matrix @ inv
         m_hat = inv.T @ m_inv
         c_hat = inv.T @ (coriolis @ inv - m_inv @ (gamma_ext_dot @ inv))
         abs_m_hat = np.abs(m_hat)
-        residual = float(abs_m_hat[self._offdiag].max() / abs_m_hat.max())
+        residual = float(abs_m_hat.take(self._offdiag).max() / abs_m_hat.max())
         nu = gamma_ext @ v
 
         if self._redundant:
             mu_k = float(m_hat[12, 12])
             zeta = float(nu[12])
-            if not frozen:
-                n_hat, k_hat, z_a = n_hat.copy(), k_hat.copy(), z_a.copy()
             self._n_prev = n_hat
         else:
             n_hat = k_hat = z_a = _EMPTY
-            mu_k, zeta, alpha = 0.0, 0.0, 1.0
+            mu_k = zeta = 0.0
         if not frozen and not freeze_unavailable:
-            self._store = (_readonly(j_inv), lambda_j, _readonly(n_hat), _readonly(k_hat),
-                           _readonly(z_a))
+            for a in (j_inv, n_hat, k_hat, z_a):
+                a.flags.writeable = False
+            self._store = (j_inv, lambda_j, n_hat, k_hat, z_a)
         if tier == self._tier:
             self._ticks_in_tier += 1
         else:
             self._tier, self._ticks_in_tier = tier, 1
 
         return Tick(
-            sigma_g=sigma_g, sigma_max=sigma_max, kappa=float(kappa),
+            sigma_g=sigma_g, sigma_max=sigma_max, kappa=kappa,
             sigma_min_j=float(s[-1]), tier=tier, ticks_in_tier=self._ticks_in_tier,
             sigma_c2=th.sigma_c2, sigma_c3=th.sigma_c3, lambda_j=lambda_j, frozen=frozen,
             freeze_unavailable=freeze_unavailable, mass=self._mass,
-            p_bc=-jbar_full[(2, 0, 1), (4, 5, 3)], jbar_v=jbar_v, v_c=nu[:3],
+            p_bc=jbar_full.take(self._p_bc_index) * -1.0, jbar_v=jbar_v, v_c=nu[:3],
             nu_e_oplus=nu[6:12], zeta=zeta, j_oplus=j_oplus, j_oplus_inv=j_inv,
             gamma=gamma, gamma_dot=gamma_dot, gamma_ext=gamma_ext,
             gamma_ext_dot=gamma_ext_dot, gamma_ext_inv=inv, m=mass_matrix, c=coriolis,

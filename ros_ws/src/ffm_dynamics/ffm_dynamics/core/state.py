@@ -80,18 +80,22 @@ def state_from_ros(base_position, base_quaternion_xyzw, base_twist_in_base, join
 def validate_state(q, v, nq, nv):
     """Check Pinocchio ``(q, v)`` for a model of sizes ``nq``, ``nv``.
 
-    Returns float64 copies, the quaternion normalised (see ``QUATERNION_NORM_TOLERANCE``).
+    Returns float64 arrays (a copy of ``q`` with its quaternion normalised when its norm is
+    not exactly 1, see ``QUATERNION_NORM_TOLERANCE``).
     Raises :class:`InvalidStateError`.
     """
-    q = np.array(q, dtype=np.float64)
+    q = np.asarray(q, dtype=np.float64)
     v = np.asarray(v, dtype=np.float64)
     if q.shape != (nq,) or v.shape != (nv,):
         raise InvalidStateError(
             'shape', f'q has shape {q.shape} and v {v.shape}, expected ({nq},) and ({nv},)')
-    total = float(q @ q) + float(v @ v)
-    if not total <= MAX_ABS_VALUE * MAX_ABS_VALUE:
+    if not q @ q + v @ v <= MAX_ABS_VALUE * MAX_ABS_VALUE:
         _check_values('q', q)
         _check_values('v', v)
         raise InvalidStateError('range', f'|(q, v)| is beyond {MAX_ABS_VALUE:g}')
-    _unit_quaternion(q[3:7], 'q[3:7] (base quaternion)')
+    quat = q[3:7]
+    norm2 = quat @ quat
+    if norm2 != 1.0:
+        q = q.copy()
+        _unit_quaternion(q[3:7], 'q[3:7] (base quaternion)')
     return q, v

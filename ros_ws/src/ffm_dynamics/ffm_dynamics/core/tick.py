@@ -15,10 +15,10 @@ class Tick:
 
     Frames: ``w`` world (inertial), ``b`` base, ``c`` system CoM with world orientation,
     ``e`` end effector. Velocities in Pinocchio's free-flyer convention (base twist in the
-    base frame). SI units. Arrays are float64, new on every tick (fields of one tick may
-    share memory with each other, never with another tick except the frozen
-    ``j_oplus_inv``, ``n_hat``, ``k_hat`` and ``z_a``, which are read-only); treat them as
-    read-only. Every field is finite.
+    base frame). SI units. Arrays are float64 and new on every tick, except that a frozen
+    tick returns the very (read-only) ``j_oplus_inv``, ``n_hat``, ``k_hat`` and ``z_a`` of
+    the tick it froze; fields of one tick may share memory. Treat them all as read-only.
+    Every field is finite.
     """
 
     sigma_g: float

@@ -8,6 +8,7 @@ Tikhonov damping of the damped tier, in the units of J_oplus's singular values.
 from dataclasses import dataclass
 import enum
 import math
+import numbers
 
 from .errors import ParameterError
 
@@ -26,16 +27,23 @@ class Tier(enum.IntEnum):
 
 
 SUGGESTED_THRESHOLDS = {
-    'panda': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.02},
-    'xarm7': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.02},
-    'ur5': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.02},
+    'panda': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.01},
+    'xarm7': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.01},
+    'ur5': {'sigma_c2': 0.04, 'sigma_c3': 0.01, 'lambda_j': 0.01},
 }
-"""Per-robot defaults for a 100 kg bus with inertia diag(10, 10, 10) kg m^2 (see README)."""
+"""Per-robot defaults for a 100 kg bus with inertia diag(10, 10, 10) kg m^2.
+
+On that bus sigma_G spans about [0, 0.20] (panda), [0, 0.19] (xarm7), [0, 0.24] (ur5); about
+20 % of uniformly sampled configurations fall below 0.04 and 5 % below 0.01. ``lambda_j =
+sigma_c3`` puts the damped gain's peak 1 / (2 lambda_j) = 50 at the freeze floor, and at
+``sigma_c2`` the damped gain is within 6 % of the exact one, so the switch is mild. On a robot's
+own light base the sigma range is about half as wide: halve the three values.
+"""
 
 
 def _number(name, value, allowed):
     """``value`` as a float, or :class:`ParameterError` if not a finite real number."""
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
         raise ParameterError(name, value, allowed)
     value = float(value)
     if not math.isfinite(value):

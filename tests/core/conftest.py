@@ -1,0 +1,22 @@
+"""Fixtures of the core tests: the robot cases of core_cases."""
+
+from pathlib import Path
+import sys
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).parent))  # the helpers module next to this file
+
+from core_cases import ALL_CASES, REDUNDANT_CASES  # noqa: E402
+
+
+@pytest.fixture(params=ALL_CASES, ids=lambda c: '-'.join(c))
+def case(request):
+    """Every robot and base."""
+    return request.param
+
+
+@pytest.fixture(params=REDUNDANT_CASES, ids=lambda c: '-'.join(c))
+def redundant_case(request):
+    """The 7-DOF robots (self-motion identities)."""
+    return request.param
