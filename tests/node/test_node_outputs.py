@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+import yaml
 
 from ffm_dynamics.core import DynamicsCore, load_robot, state_from_ros
 
-from helpers.node_driver import PROBE_Q, PROBE_V, NodeDriver
+from helpers.node_driver import CONFIG, PROBE_Q, PROBE_V, NodeDriver
 from helpers.robot_io import joint_state, odometry, random_states
 
 # Same computation on the same inputs in two processes: only float64 serialisation
@@ -16,10 +17,12 @@ DT = 2_000_000  # 2 ms between ticks, as a 500 Hz robot
 
 
 def _config_core():
-    """The robot and thresholds of config/ffm_dynamics.yaml (panda on a 100 kg bus)."""
-    robot = load_robot("panda", base_mass=100.0, base_com=[0.0, 0.0, 0.0],
-                       base_inertia=[10.0, 10.0, 10.0])
-    return robot, DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.02)
+    """The robot and thresholds of config/ffm_dynamics.yaml, read here from the file."""
+    p = yaml.safe_load(CONFIG.read_text())["/**"]["ros__parameters"]
+    robot = load_robot(p["robot"], base_mass=p["base_mass"], base_com=p["base_com"],
+                       base_inertia=p["base_inertia"])
+    return robot, DynamicsCore(robot, sigma_c2=p["sigma_c2"], sigma_c3=p["sigma_c3"],
+                               lambda_j=p["lambda_j"], hysteresis=p["hysteresis"])
 
 
 def _matrix(msg):

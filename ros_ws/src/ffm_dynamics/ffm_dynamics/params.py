@@ -14,7 +14,7 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import ParameterException as RclpyParameterException
 from rclpy.parameter import Parameter
 
-from .core import (ROBOTS, RobotConfigError, UnknownFrameError, UnknownJointError,
+from .core import (ROBOTS, SUGGESTED_THRESHOLDS, RobotConfigError, UnknownFrameError, UnknownJointError,
                    load_robot)
 from .core import ParameterError as CoreParameterError
 
@@ -73,12 +73,15 @@ ROBOT_PARAMETERS = (
      'inertia of the bus about its CoM, diagonal (3) or row-major 3x3 (9) [kg m^2]', {}),
 )
 
+# Defaults: the panda on a 100 kg bus, as config/ffm_dynamics.yaml.
+PANDA = SUGGESTED_THRESHOLDS['panda']
+
 DYNAMICS_PARAMETERS = (
-    ('sigma_c2', 0.04, D, 'sigma_G threshold between the exact and the damped tier '
+    ('sigma_c2', PANDA['sigma_c2'], D, 'sigma_G threshold between the exact and the damped tier '
      '[units of sigma(Gamma)]; must exceed sigma_c3', {'lo': 0.0, 'hi': 1.0e3}),
-    ('sigma_c3', 0.01, D, 'sigma_G threshold below which the inverse is frozen '
+    ('sigma_c3', PANDA['sigma_c3'], D, 'sigma_G threshold below which the inverse is frozen '
      '[units of sigma(Gamma)]', {'lo': 0.0, 'hi': 1.0e3}),
-    ('lambda_j', 0.02, D, 'Tikhonov damping of the damped tier [units of sigma(J_oplus)]; > 0',
+    ('lambda_j', PANDA['lambda_j'], D, 'Tikhonov damping of the damped tier [units of sigma(J_oplus)]; > 0',
      {'lo': 0.0, 'hi': 1.0e3}),
     ('hysteresis', 0.0, D, 'band above each threshold that sigma_G must clear to leave a '
      'lower tier [units of sigma(Gamma)]; 0 = tiers exactly as specified',
