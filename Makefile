@@ -7,7 +7,7 @@ SHELL := /bin/bash
 VENV_STAMP := .venv/.ffm-installed
 BUILD_STAMP := ros_ws/install/.ffm-built
 WS_SOURCES := $(shell find ros_ws/src -name package.xml -o -name CMakeLists.txt \
-	-o -name '*.msg' -o -name setup.py -o -name setup.cfg -o -name '*.launch.py') \
+	-o -name '*.msg' -o -name setup.py -o -name setup.cfg -o -name '*.launch.py' 2>/dev/null) \
 	$(wildcard config/*.yaml)
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=

@@ -18,7 +18,7 @@
     # For the panda on this bus sigma_min(J_oplus) spans about [0, 0.21].
     sigma_c2: 0.04            # exact above, damped below
     sigma_c3: 0.01            # frozen below (must be < sigma_c2)
-    lambda_j: 0.02            # Tikhonov damping (> 0); the damped gain peaks at s = lambda_j
+    lambda_j: 0.01            # Tikhonov damping (> 0); the damped gain peaks at s = lambda_j
     hysteresis: 0.0           # band above a threshold to leave a lower tier; 0 = none
 
     tick_mode: joint_state    # joint_state: tick per joint state; timer: at tick_rate

@@ -18,12 +18,23 @@ find_python() {
 }
 
 if [ -f /opt/ros/jazzy/setup.bash ] && [ "${FFM_ROS:-system}" = system ]; then
-  echo "setup: system ROS 2 Jazzy found at /opt/ros/jazzy: using it, Pinocchio from pip"
+  echo "setup: system ROS 2 Jazzy found at /opt/ros/jazzy: using it, the rest from pip"
   rm -rf .venv
   /usr/bin/python3 -m venv --system-site-packages .venv
-  grep -vE '^(ros-jazzy-|colcon-|numpy|setuptools|PyYAML|pytest=)' requirements.txt \
-    > .venv/requirements-system.txt
-  .venv/bin/pip install --quiet -r .venv/requirements-system.txt
+  # The system's message extensions were built against the system NumPy: keep it, and take
+  # from the system what is built against it too (apt's ros-jazzy-pinocchio, python3-scipy,
+  # python3-matplotlib where installed); pip brings the rest, held to that NumPy.
+  skip='^(ros-jazzy-|colcon-|numpy=|setuptools=|PyYAML=)'
+  for module_package in pinocchio:pin scipy:scipy matplotlib:matplotlib; do
+    if /usr/bin/python3 -c "import ${module_package%%:*}" 2>/dev/null; then
+      skip="${skip%)}|${module_package#*:}=)"
+    fi
+  done
+  grep -vE "$skip" requirements.txt | grep -vE '^\s*(#|$)' > .venv/requirements-system.txt
+  /usr/bin/python3 -c 'import numpy; print(f"numpy=={numpy.__version__}")' \
+    > .venv/constraints-system.txt
+  .venv/bin/pip install --quiet -r .venv/requirements-system.txt \
+    -c .venv/constraints-system.txt
 else
   python="$(find_python)"
   echo "setup: no system ROS: ROS 2 Jazzy wheels into .venv with $python"
