@@ -26,7 +26,7 @@ import pinocchio as pin
 from .errors import ParameterError
 from .linalg import inverse, singular_values, svd_full
 from .state import validate_state
-from .tick import Tick
+from .tick import Tick, tick_from_fields
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier, select_tier
 
 __all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
@@ -37,12 +37,7 @@ _EMPTY = np.zeros(0)
 _EMPTY.flags.writeable = False
 _EPS = np.finfo(float).eps
 _TINY = np.finfo(float).tiny
-
-
-def _skew(w):
-    """The 3 x 3 matrix of ``w x``."""
-    x, y, z = w.tolist()
-    return np.array(((0.0, -z, y), (z, 0.0, -x), (-y, x, 0.0)))
+_EXACT, _DAMPED, _FROZEN = Tier.EXACT, Tier.DAMPED, Tier.FROZEN
 
 
 class DynamicsCore:
@@ -74,8 +69,8 @@ class DynamicsCore:
         self._mass = float(sum(inertia.mass for inertia in model.inertias))
         self._inv_mass = 1.0 / self._mass
         nv, ne = self._nv, self._nv if n == 7 else 12
-        self._gamma_template = np.zeros((ne, nv))
-        self._gamma_template[3:6, 3:6] = np.eye(3)
+        self._ext_template = np.zeros((2, ne, nv))  # [Gamma_ext, Gamma_ext_dot]
+        self._ext_template[0, 3:6, 3:6] = np.eye(3)
         self._inv_template = np.zeros((nv, ne))
         self._inv_template[3:6, 3:6] = np.eye(3)
         mask = np.ones((ne, ne), dtype=bool)  # the off-diagonal blocks of M_hat
@@ -83,8 +78,13 @@ class DynamicsCore:
         mask[3:12, 3:12] = False
         mask[12:, 12:] = False
         self._offdiag = np.flatnonzero(mask)
-        self._ag = self._data.Ag
-        self._p_bc_index = np.ravel_multi_index(((2, 0, 1), (4, 5, 3)), (3, nv))
+        self._ag_linear = self._data.Ag[:3]  # a view: computeCentroidalMapTimeVariation fills it
+        # -p_bc^x = [[0, z, -y], [-z, 0, x], [y, -x, 0]] sits in columns 3:6 of R_bw Jcom, the
+        # first of the 2 x 3 x nv R_bw [Jcom, dJcom].
+        self._p_bc_index = np.ravel_multi_index(((0, 0, 0), (1, 2, 0), (5, 3, 4)), (2, 3, nv))
+        self._skew_map = np.zeros((3, 3, 3))  # self._skew_map.dot(w) = w^x
+        for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+            self._skew_map[i, j, k], self._skew_map[j, i, k] = -1.0, 1.0
         self._h_template = np.zeros((6, 9))
         self._h_template[:, 3:] = -np.eye(6)
         self.reset()
@@ -141,6 +141,13 @@ class DynamicsCore:
         inv[:3, 3:6] -= jbar_full[:, 3:6]
         return inv
 
+    @staticmethod
+    def _pseudo_inverse(v_r, s, u_t):
+        """``J_oplus^+ = V_r diag(1/s) U^T``, each s raised to ``INVERSE_FLOOR max(s_0, 1)``."""
+        s_floor = INVERSE_FLOOR * max(float(s[0]), 1.0)
+        gain = 1.0 / s if s[-1] >= s_floor else 1.0 / np.maximum(s, s_floor)
+        return (v_r * gain).dot(u_t)
+
     def step(self, q, v):
         """One tick at configuration ``q`` (7+n) and velocity ``v`` (6+n); returns a Tick.
 
@@ -153,49 +160,50 @@ class DynamicsCore:
         d_ag = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         j_e = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
         dj_e = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
-        jcom = self._ag[:3] * self._inv_mass
-        djcom = d_ag[:3] * self._inv_mass
 
-        # Gamma and its time derivative (rows 0:3 CoM, 3:6 base rate, 6:12 nu_e_oplus).
-        r_bw = jcom[:, :3].T
-        r_ec = j_e[:3, :3] @ r_bw
-        gamma_ext = self._gamma_template.copy()
-        gamma = gamma_ext[:12]
-        gamma[:3] = jcom
+        # [Gamma_ext, Gamma_ext_dot] stacked (rows 0:3 CoM, 3:6 base rate, 6:12 nu_e_oplus,
+        # 12 the ruler), so that one product serves a matrix and its derivative.
+        nv = self._nv
+        ext = self._ext_template.copy()
+        gamma_ext, gamma_ext_dot = ext[0], ext[1]
+        gamma, gamma_dot = gamma_ext[:12], gamma_ext_dot[:12]
+        jcom = np.multiply(self._ag_linear, self._inv_mass, out=gamma[:3])
+        np.multiply(d_ag[:3], self._inv_mass, out=gamma_dot[:3])
         gamma[6:12] = j_e
-        g_jcom = r_ec @ jcom
-        gamma[6:9] -= g_jcom
-        gamma_ext_dot = np.zeros(gamma_ext.shape)
-        gamma_dot = gamma_ext_dot[:12]
-        gamma_dot[:3] = djcom
         gamma_dot[6:12] = dj_e
-        gamma_dot[6:9] -= r_ec @ djcom - _skew(j_e[3:] @ v) @ g_jcom
+        # R_bw [Jcom, dJcom] = [[E, -p_bc^x, Jbar_v], R_bw dJcom].
+        jb = np.matmul(jcom[:, :3].T, ext[:, :3])
+        r_ec_jcom = np.matmul(j_e[:3, :3], jb)  # R_ec [Jcom, dJcom], R_ec = R_eb R_bw
+        ext[:, 6:9] -= r_ec_jcom
+        nu = gamma.dot(v)  # [v_c; w_b; nu_e_oplus], nu[9:12] = w_e (EE angular velocity, e)
+        gamma_dot[6:9] += self._skew_map.dot(nu[9:12]).dot(r_ec_jcom[0])
+        jbar_full = jb[0]
+        jbar_v = jbar_full[:, 6:]
 
         j_oplus = gamma[6:12, 6:]
         u, s, vt = svd_full(j_oplus)
         sg = singular_values(gamma)
         sigma_g, sigma_max = float(sg[-1]), float(sg[0])
         kappa = sigma_max / max(sigma_g, sigma_max * _EPS, _TINY)
-        jbar_full = r_bw @ jcom  # [E, -p_bc^x, Jbar_v]
-        jbar_v = jbar_full[:, 6:]
 
         tier = select_tier(sigma_g, self._tier, th)
         store = self._store
-        freeze_unavailable = tier == Tier.FROZEN and store is None
+        freeze_unavailable = tier is _FROZEN and store is None
         if freeze_unavailable:
-            tier = Tier.DAMPED
-        frozen = tier == Tier.FROZEN
+            tier = _DAMPED
+        frozen = tier is _FROZEN
 
-        vt_r = vt[:6].T
-        s_floor = INVERSE_FLOOR * max(float(s[0]), 1.0)
-        j_pinv = (vt_r * (1.0 / np.maximum(s, s_floor))) @ u.T
+        v_r, u_t = vt[:6].T, u.T
+        j_pinv = None
         if frozen:
             j_inv, lambda_j = store[0], store[1]
-        elif tier == Tier.EXACT:
-            j_inv, lambda_j = j_pinv, 0.0
         else:
-            lambda_j = th.lambda_j
-            j_inv = (vt_r * (s / (s * s + lambda_j * lambda_j))) @ u.T
+            j_pinv = self._pseudo_inverse(v_r, s, u_t)
+            if tier is _EXACT:
+                j_inv, lambda_j = j_pinv, 0.0
+            else:
+                lambda_j = th.lambda_j
+                j_inv = (v_r * (s / (s * s + lambda_j * lambda_j))).dot(u_t)
 
         alpha = 1.0
         if self._redundant:
@@ -204,79 +212,82 @@ class DynamicsCore:
             if ref is None:
                 if n_hat[np.argmax(np.abs(n_hat))] < 0.0:
                     n_hat = -n_hat
-            elif n_hat @ ref < 0.0:
+            elif n_hat.dot(ref) < 0.0:
                 n_hat = -n_hat
             if frozen:
                 z_a = store[4]
-                alpha = float(z_a[6:] @ n_hat)
+                alpha = float(z_a[6:].dot(n_hat))
                 n_cur, n_hat, k_hat = n_hat, store[2], store[3]
             else:
-                k_hat = np.zeros(self._nv)
-                k_hat[:3] = jbar_v @ n_hat
-                k_hat[:3] *= -1.0
+                n_cur = n_hat
+                # k_hat, and k_dot = [-R_bw (dJcom k_hat + Jcom[:, 6:] n_dot); 0; n_dot] from
+                # differentiating Jcom k_hat = 0, with n_dot = -J^+ Jdot_oplus n_hat; the second
+                # row of k_both holds -k_dot.
+                k_both = np.zeros((2, nv))
+                k_hat, minus_k_dot = k_both[0], k_both[1]
+                np.negative(jbar_v.dot(n_hat), out=k_hat[:3])
                 k_hat[6:] = n_hat
-                mk = mass_matrix @ k_hat
-                mu_fresh = float(k_hat @ mk)
+                minus_n_dot = np.dot(j_pinv, gamma_dot[6:12, 6:].dot(n_hat), out=minus_k_dot[6:])
+                minus_k_dot[:3] = jb[1].dot(k_hat) - jbar_v.dot(minus_n_dot)
+                m_k = k_both.dot(mass_matrix)  # [M k_hat, -M k_dot] (M symmetric)
+                mk = m_k[0]
+                mu_fresh, k_m_kdot = k_both.dot(mk).tolist()  # k_hat^T M k_hat, -k_dot^T M k_hat
                 z_a = mk / mu_fresh
                 z_a[:3] = 0.0
-                n_cur = n_hat
+                # z_a_dot from Mdot = C + C^T: (M k_dot + Mdot k_hat - z_a mu_dot) / mu_k,
+                # mu_dot = 2 k_hat^T M k_dot + k_hat^T Mdot k_hat
+                #        = 2 (k_dot^T M k_hat + k_hat^T C k_hat).
+                z_num = coriolis.dot(k_hat)
+                mu_dot = 2.0 * (float(k_hat.dot(z_num)) - k_m_kdot)
+                z_num += k_hat.dot(coriolis)
+                z_num -= m_k[1]
+                z_num -= z_a * mu_dot
+                np.divide(z_num[3:], mu_fresh, out=gamma_ext_dot[12, 3:])
             gamma_ext[12] = z_a
         inv = None
         if sigma_g > LU_FLOOR * sigma_max and abs(alpha) > LU_FLOOR:
             inv = inverse(gamma_ext)
         if inv is None:
+            if j_pinv is None:
+                j_pinv = self._pseudo_inverse(v_r, s, u_t)
             inv = self._structured_inverse(gamma_ext, j_pinv, n_cur if self._redundant else None,
                                            alpha)
 
-        if self._redundant and not frozen:
-            # z_a_dot from Mdot = C + C^T, n_dot = -J^+ Jdot_oplus n and, differentiating
-            # Jcom k_hat = 0, k_dot = [-R_bw (dJcom k_hat + Jcom[:, 6:] n_dot); 0; n_dot].
-            k_dot = np.zeros(self._nv)
-            k_dot[6:] = j_pinv @ (gamma_dot[6:12, 6:] @ n_hat)
-            k_dot[6:] *= -1.0
-            k_dot[:3] = r_bw @ (djcom @ k_hat + jcom @ k_dot)
-            k_dot[:3] *= -1.0
-            z_dot = gamma_ext_dot[12]
-            np.matmul(mass_matrix, k_dot, out=z_dot)
-            z_dot += coriolis @ k_hat
-            mu_dot = 2.0 * float(k_hat @ z_dot)
-            z_dot += k_hat @ coriolis
-            z_dot -= z_a * mu_dot
-            z_dot *= 1.0 / mu_fresh
-            z_dot[:3] = 0.0
-
-        m_inv = mass_matrix @ inv
-        m_hat = inv.T @ m_inv
-        c_hat = inv.T @ (coriolis @ inv - m_inv @ (gamma_ext_dot @ inv))
+        inv_t = inv.T
+        m_inv = mass_matrix.dot(inv)
+        m_hat = inv_t.dot(m_inv)
+        c_hat = inv_t.dot((coriolis - m_inv.dot(gamma_ext_dot)).dot(inv))
         abs_m_hat = np.abs(m_hat)
         residual = float(abs_m_hat.take(self._offdiag).max() / abs_m_hat.max())
-        nu = gamma_ext @ v
 
         if self._redundant:
             mu_k = float(m_hat[12, 12])
-            zeta = float(nu[12])
+            zeta = float(z_a.dot(v))
             self._n_prev = n_hat
         else:
             n_hat = k_hat = z_a = _EMPTY
             mu_k = zeta = 0.0
         if not frozen and not freeze_unavailable:
-            for a in (j_inv, n_hat, k_hat, z_a):
-                a.flags.writeable = False
+            j_inv.setflags(write=False)
+            n_hat.setflags(write=False)
+            k_hat.setflags(write=False)
+            z_a.setflags(write=False)
             self._store = (j_inv, lambda_j, n_hat, k_hat, z_a)
         if tier == self._tier:
             self._ticks_in_tier += 1
         else:
             self._tier, self._ticks_in_tier = tier, 1
 
-        return Tick(
-            sigma_g=sigma_g, sigma_max=sigma_max, kappa=kappa,
-            sigma_min_j=float(s[-1]), tier=tier, ticks_in_tier=self._ticks_in_tier,
-            sigma_c2=th.sigma_c2, sigma_c3=th.sigma_c3, lambda_j=lambda_j, frozen=frozen,
-            freeze_unavailable=freeze_unavailable, mass=self._mass,
-            p_bc=jbar_full.take(self._p_bc_index) * -1.0, jbar_v=jbar_v, v_c=nu[:3],
-            nu_e_oplus=nu[6:12], zeta=zeta, j_oplus=j_oplus, j_oplus_inv=j_inv,
-            gamma=gamma, gamma_dot=gamma_dot, gamma_ext=gamma_ext,
-            gamma_ext_dot=gamma_ext_dot, gamma_ext_inv=inv, m=mass_matrix, c=coriolis,
-            m_hat=m_hat, c_hat=c_hat, m_breve=m_hat[3:12, 3:12], c_breve=c_hat[3:12, 3:12],
-            c_c=c_hat[3:12, :3], decoupling_residual=residual, n_hat=n_hat, k_hat=k_hat,
-            z_a=z_a, mu_k=mu_k, ruler_alignment=alpha)
+        return tick_from_fields({
+            'sigma_g': sigma_g, 'sigma_max': sigma_max, 'kappa': kappa,
+            'sigma_min_j': float(s[-1]), 'tier': tier, 'ticks_in_tier': self._ticks_in_tier,
+            'sigma_c2': th.sigma_c2, 'sigma_c3': th.sigma_c3, 'lambda_j': lambda_j,
+            'frozen': frozen, 'freeze_unavailable': freeze_unavailable, 'mass': self._mass,
+            'p_bc': jb.take(self._p_bc_index), 'jbar_v': jbar_v, 'v_c': nu[:3],
+            'nu_e_oplus': nu[6:12], 'zeta': zeta, 'j_oplus': j_oplus, 'j_oplus_inv': j_inv,
+            'gamma': gamma, 'gamma_dot': gamma_dot, 'gamma_ext': gamma_ext,
+            'gamma_ext_dot': gamma_ext_dot, 'gamma_ext_inv': inv, 'm': mass_matrix,
+            'c': coriolis, 'm_hat': m_hat, 'c_hat': c_hat, 'm_breve': m_hat[3:12, 3:12],
+            'c_breve': c_hat[3:12, 3:12], 'c_c': c_hat[3:12, :3],
+            'decoupling_residual': residual, 'n_hat': n_hat, 'k_hat': k_hat, 'z_a': z_a,
+            'mu_k': mu_k, 'ruler_alignment': alpha})

@@ -8,13 +8,17 @@ Conventions (REP 103, SI units):
   **both in the base frame** (the twist of ``nav_msgs/Odometry`` with child frame = base),
   then arm joint velocities [rad/s or m/s].
 
-A quaternion whose norm is within ``QUATERNION_NORM_TOLERANCE`` of 1 is normalised; beyond it
-(or zero) the state is rejected. The tolerance, 1e-3, covers float32 serialisation (~1e-7)
+A quaternion whose norm is within ``QUATERNION_NORM_TOLERANCE`` of 1 is normalised (by
+``validate_state`` only when its squared norm is more than 4 ulps off 1: closer than that,
+dividing by the rounded norm moves nothing but rounding); beyond it (or zero) the state is
+rejected. The tolerance, 1e-3, covers float32 serialisation (~1e-7)
 and integrator drift over long runs, while a norm off by more than 0.1 % signals a bug (wrong
 field order, an unnormalised sum), not drift. Values larger in magnitude than
 ``MAX_ABS_VALUE`` (1e100; for ``validate_state`` the norm of ``(q, v)``) are rejected with
 reason 'range': the outputs are linear in velocity, and far beyond it a product overflows.
 """
+
+import math
 
 import numpy as np
 
@@ -24,6 +28,8 @@ __all__ = ['MAX_ABS_VALUE', 'QUATERNION_NORM_TOLERANCE', 'state_from_ros', 'vali
 
 QUATERNION_NORM_TOLERANCE = 1e-3
 MAX_ABS_VALUE = 1e100
+_MAX_SQUARED = MAX_ABS_VALUE * MAX_ABS_VALUE
+_UNIT_NORM2_SLACK = 4.0 * float(np.finfo(np.float64).eps)
 
 
 def _vector(name, value, size=None):
@@ -47,9 +53,9 @@ def _check_values(name, arr):
         raise InvalidStateError('range', f'{name} has an entry beyond {MAX_ABS_VALUE:g}')
 
 
-def _unit_quaternion(quat, name):
-    """Normalise ``quat`` in place if within tolerance of unit norm, else raise."""
-    norm = float(np.sqrt(quat @ quat))
+def _unit_quaternion(quat, name, norm2):
+    """Normalise ``quat`` (of squared norm ``norm2``) in place if near unit norm, else raise."""
+    norm = math.sqrt(norm2)
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
         raise InvalidStateError(
             'quaternion', f'{name} has norm {norm:.6g}; must be within '
@@ -73,15 +79,15 @@ def state_from_ros(base_position, base_quaternion_xyzw, base_twist_in_base, join
     twist = _vector('base_twist_in_base', base_twist_in_base, 6)
     qj = _vector('joint_positions', joint_positions)
     vj = _vector('joint_velocities', joint_velocities, qj.shape[0])
-    _unit_quaternion(quat, 'base_quaternion_xyzw')
+    _unit_quaternion(quat, 'base_quaternion_xyzw', float(quat.dot(quat)))
     return np.concatenate((pos, quat, qj)), np.concatenate((twist, vj))
 
 
 def validate_state(q, v, nq, nv):
     """Check Pinocchio ``(q, v)`` for a model of sizes ``nq``, ``nv``.
 
-    Returns float64 arrays (a copy of ``q`` with its quaternion normalised when its norm is
-    not exactly 1, see ``QUATERNION_NORM_TOLERANCE``).
+    Returns float64 arrays (a copy of ``q`` with its quaternion normalised when its squared
+    norm is more than 4 ulps off 1, see ``QUATERNION_NORM_TOLERANCE``).
     Raises :class:`InvalidStateError`.
     """
     q = np.asarray(q, dtype=np.float64)
@@ -89,13 +95,13 @@ def validate_state(q, v, nq, nv):
     if q.shape != (nq,) or v.shape != (nv,):
         raise InvalidStateError(
             'shape', f'q has shape {q.shape} and v {v.shape}, expected ({nq},) and ({nv},)')
-    if not q @ q + v @ v <= MAX_ABS_VALUE * MAX_ABS_VALUE:
+    if not q.dot(q) + v.dot(v) <= _MAX_SQUARED:
         _check_values('q', q)
         _check_values('v', v)
         raise InvalidStateError('range', f'|(q, v)| is beyond {MAX_ABS_VALUE:g}')
     quat = q[3:7]
-    norm2 = quat @ quat
-    if norm2 != 1.0:
+    norm2 = float(quat.dot(quat))
+    if abs(norm2 - 1.0) > _UNIT_NORM2_SLACK:
         q = q.copy()
-        _unit_quaternion(q[3:7], 'q[3:7] (base quaternion)')
+        _unit_quaternion(q[3:7], 'q[3:7] (base quaternion)', norm2)
     return q, v

@@ -6,10 +6,10 @@ import numpy as np
 
 from .tiers import Tier
 
-__all__ = ['Tick']
+__all__ = ['Tick', 'tick_from_fields']
 
 
-@dataclass(frozen=True, slots=True)
+@dataclass(frozen=True)
 class Tick:
     """Everything one tick computes; ``N = 6 + n``, ``N_ext = 13`` (n = 7) or ``12`` (n = 6).
 
@@ -93,3 +93,19 @@ class Tick:
     """m_hat[-1, -1]: k_hat^T M k_hat unless frozen (0 for n = 6)."""
     ruler_alignment: float
     """z_a^T k(q), k(q) the current self-motion vector: 1 unless frozen (1 for n = 6)."""
+
+
+_new = object.__new__
+_setattr = object.__setattr__
+
+
+def tick_from_fields(fields):
+    """The :class:`Tick` equal to ``Tick(**fields)``; ``fields`` must name every field once.
+
+    The generated ``__init__`` of a frozen dataclass pays an ``object.__setattr__`` per field,
+    about 6 us for the 37 fields; here the dict (which the caller gives up) becomes the
+    instance's ``__dict__`` in one call.
+    """
+    tick = _new(Tick)
+    _setattr(tick, '__dict__', fields)
+    return tick
