@@ -12,6 +12,8 @@ WS_SOURCES := $(shell find ros_ws/src -name package.xml -o -name CMakeLists.txt 
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
 DEMO_SECONDS ?= 20
+DEMO_OUTPUT ?= demo_output
+DEMO_PARAMS ?=
 
 .PHONY: help setup build test demo bench clean
 
@@ -38,7 +40,8 @@ test: $(BUILD_STAMP)
 	$(ENV) python -m pytest tests $(PYTEST_ARGS)
 
 demo: $(BUILD_STAMP)
-	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output demo_output
+	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
+		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
 
 bench: $(BUILD_STAMP)
 	$(ENV) python bench/bench_core.py

@@ -10,7 +10,10 @@ find_python() {
   for v in 3.12 3.11; do
     for candidate in "$(command -v "python$v" 2>/dev/null || true)" \
         "${PYENV_ROOT:-$HOME/.pyenv}"/versions/"$v"*/bin/"python$v"; do
-      if [ -n "$candidate" ] && [ -x "$candidate" ]; then echo "$candidate"; return; fi
+      # A pyenv shim may exist for a version that is not selected: it must really run.
+      if [ -n "$candidate" ] && "$candidate" -c 'import venv' 2>/dev/null; then
+        echo "$candidate"; return
+      fi
     done
   done
   echo "setup: no Python 3.12 or 3.11 found (ROS 2 Jazzy wheels exist for those only)" >&2
