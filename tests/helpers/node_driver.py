@@ -41,7 +41,8 @@ class NodeDriver:
     """
 
     def __init__(self, *ros_args, node_ns="/ffm_dynamics", joint_topic="joint_states",
-                 base_topic="base_state"):
+                 base_topic="base_state", probe_ns=PROBE_NS):
+        self.probe_ns = probe_ns
         self.process = Process(dynamics_node_command(*ros_args))
         self.listener = Listener(f"ffm_test_driver_{os.getpid()}")
         self.topics = {name: f"{node_ns}/{name}" for name in OUTPUTS}
@@ -64,7 +65,7 @@ class NodeDriver:
         """Send the probe state until the node answers it.
 
         Discovery is complete on the node's side only once a message gets through: the first
-        samples of a new match can be lost. Probes answered are the node's first ticks; a
+        samples of a new match can be lost. Probes (stamped ``probe_ns``) answered are the node's first ticks; a
         test comparing with a core replays ``probe_answers()`` of them first.
         """
         deadline = time.monotonic() + timeout
@@ -72,8 +73,8 @@ class NodeDriver:
             if time.monotonic() > deadline:
                 raise TimeoutError("the node never answered the probe state\n"
                                    + self.process.output[-3000:])
-            self.base_pub.publish(odometry(PROBE_Q, PROBE_V, PROBE_NS))
-            self.joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, PROBE_NS))
+            self.base_pub.publish(odometry(PROBE_Q, PROBE_V, self.probe_ns))
+            self.joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, self.probe_ns))
             try:
                 self.listener.spin_until(lambda: bool(self.outputs("conditioning")), 0.5,
                                          "the probe's answer")
@@ -83,7 +84,7 @@ class NodeDriver:
     def probe_answers(self) -> int:
         """How many probe ticks the node made (final once a later tick was answered)."""
         return sum(1 for m in self.outputs("conditioning")
-                   if (m.header.stamp.sec, m.header.stamp.nanosec) == divmod(PROBE_NS, 10**9))
+                   if (m.header.stamp.sec, m.header.stamp.nanosec) == divmod(self.probe_ns, 10**9))
 
     def outputs(self, name):
         return self.listener.messages[self.topics[name]]

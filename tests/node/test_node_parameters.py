@@ -1,9 +1,15 @@
-"""Every bad parameter stops start-up with one line naming it, and a non-zero exit."""
+"""Bad parameters stop start-up with one line naming them; run-time changes are validated."""
+
+import time
 
 import pytest
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
 
-from helpers.node_driver import dynamics_node_command
+from helpers.node_driver import (PROBE_JOINTS, PROBE_Q, PROBE_V, NodeDriver,
+                                 dynamics_node_command)
 from helpers.processes import Process
+from helpers.robot_io import joint_state, odometry
 
 BAD = [
     (["-p", "sigma_c3:=0.5"], "'sigma_c2'", "sigma_c3"),
@@ -29,3 +35,48 @@ def test_bad_parameter_fails_start_up_with_its_name(args, name, allowed):
     assert len(lines) == 1, process.output
     assert name in lines[0] and allowed in lines[0], lines[0]
     assert "Traceback" not in process.output
+
+
+def test_thresholds_change_at_run_time_validated_as_at_start_up():
+    driver = NodeDriver()
+    try:
+        client = AsyncParameterClient(driver.listener.node, "/ffm_dynamics")
+        assert client.wait_for_services(timeout_sec=20.0)
+
+        def set_parameters(**values):
+            future = client.set_parameters(
+                [Parameter(name, value=value) for name, value in values.items()])
+            driver.listener.spin_until(future.done, 20.0, "set_parameters")
+            return future.result().results
+
+        refused = set_parameters(sigma_c3=0.5)[0]
+        assert not refused.successful
+        assert "'sigma_c2'" in refused.reason and "sigma_c3 = 0.5" in refused.reason
+        assert set_parameters(sigma_c2=0.06)[0].successful
+        q, v = PROBE_Q, PROBE_V
+        ns = 2_000_000_000
+        driver.base(odometry(q, v, ns))
+        out = driver.tick(joint_state(PROBE_JOINTS, q, v, ns))
+        assert out["conditioning"].sigma_c2 == 0.06
+        assert out["conditioning"].sigma_c3 == 0.01  # the refused change left no trace
+    finally:
+        driver.close()
+
+
+def test_timer_mode_ticks_at_its_rate_on_the_latest_joint_state():
+    # In timer mode the joint state's age counts: the probe is stamped now.
+    driver = NodeDriver("-p", "tick_mode:=timer", "-p", "tick_rate:=50.0",
+                        "-p", "stale_timeout:=5.0", probe_ns=time.time_ns())
+    try:
+        ns = time.time_ns()
+        driver.base(odometry(PROBE_Q, PROBE_V, ns))
+        driver.joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, ns))
+        stamp = divmod(ns, 10**9)
+
+        def repeats():
+            return sum((m.header.stamp.sec, m.header.stamp.nanosec) == stamp
+                       for m in driver.outputs("conditioning"))
+        # Several ticks from one joint state: the timer, not the input, sets the pace.
+        driver.listener.spin_until(lambda: repeats() >= 5, 20.0, "5 timer ticks")
+    finally:
+        driver.close()
