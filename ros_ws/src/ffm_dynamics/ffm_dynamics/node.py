@@ -25,11 +25,12 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
 
-from .conversions import (InputError, JointStateReader, base_state_arrays, fill_conditioning,
-                          fill_reduced_dynamics, fill_self_motion, new_outputs, stamp_to_ns)
-from .core import DynamicsCore, InvalidStateError, state_from_ros
+from .conversions import (InputError, fill_conditioning, fill_reduced_dynamics,
+                          fill_self_motion, new_outputs, stamp_to_ns)
+from .core import DynamicsCore, InvalidStateError
 from .core import ParameterError as CoreParameterError
 from .health import Health
+from .pairing import InputPairing
 from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
                      declare_robot_parameters, load_robot_from_parameters,
                      read_dynamics_parameters, threshold_error)
@@ -66,13 +67,11 @@ class DynamicsNode(Node):
             raise threshold_error(exc) from exc
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._reader = JointStateReader(self.robot.joint_names)
+        self._pairing = InputPairing(self.core, self.robot.joint_names,
+                                     self.params.stale_timeout)
         self._base_frame = self.robot.base_frame
         self._outputs = new_outputs(self.robot.joint_names, self._base_frame,
                                     self.params.world_frame)
-        self._base = None
-        self._base_stamp_ns = None
-        self._last_joint_stamp_ns = None
         self._latest_joint_state = None
         self._decimation_count = 0
         self.health = Health(f'{self.get_name()}: reduced dynamics', self.robot.source,
@@ -114,18 +113,13 @@ class DynamicsNode(Node):
 
     def _on_base_state(self, msg: Odometry):
         self.health.received('base_state')
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
-            position, quaternion, twist = base_state_arrays(msg)
-            q, v = state_from_ros(position, quaternion, twist, (), ())
+            notice = self._pairing.accept_base(msg)
         except InvalidStateError as exc:
             self._reject(exc, 'base_state_')
             return
-        if self._base_stamp_ns is not None and stamp_ns < self._base_stamp_ns:
-            self._reject(InputError('stamp_backwards', 'base_state stamp went back from '
-                                    f'{self._base_stamp_ns} to {stamp_ns} ns: new timeline'))
-        self._base = (q[0:3], q[3:7], v)
-        self._base_stamp_ns = stamp_ns
+        if notice is not None:
+            self._reject(notice)
         if msg.header.frame_id:
             self._outputs[2].header.frame_id = msg.header.frame_id
 
@@ -148,14 +142,8 @@ class DynamicsNode(Node):
         self._tick(msg)
 
     def _tick(self, msg: JointState):
-        stamp_ns = stamp_to_ns(msg.header.stamp)
         try:
-            positions, velocities = self._reader.read(msg)
-            self._check_stamps(stamp_ns)
-            base_position, base_quaternion, base_twist = self._base
-            q, v = state_from_ros(base_position, base_quaternion, base_twist, positions,
-                                  velocities)
-            tick = self.core.step(q, v)
+            tick = self._pairing.tick(msg)
         except InputError as exc:
             self._reject(exc)
             return
@@ -164,20 +152,6 @@ class DynamicsNode(Node):
             return
         self.health.ticked(tick)
         self._publish(tick, msg.header.stamp)
-
-    def _check_stamps(self, stamp_ns):
-        """Refuse a tick whose joint state goes back in time or has no fresh base state."""
-        last, self._last_joint_stamp_ns = self._last_joint_stamp_ns, stamp_ns
-        if last is not None and stamp_ns < last:
-            self.core.reset()
-            raise InputError('stamp_backwards', f'joint_states stamp went back from {last} to '
-                             f'{stamp_ns} ns; state reset, next message starts afresh')
-        if self._base is None:
-            raise InputError('no_base_state', 'no valid base_state received yet')
-        age_ns = stamp_ns - self._base_stamp_ns
-        if abs(age_ns) > self.params.stale_timeout * 1e9:
-            raise InputError('stale_base_state', f'base_state is {age_ns * 1e-9:+.3f} s from '
-                             f'the joint state (stale_timeout {self.params.stale_timeout} s)')
 
     def _publish(self, tick, stamp):
         conditioning, self_motion, reduced = self._outputs

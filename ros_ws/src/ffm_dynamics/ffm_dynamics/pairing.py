@@ -1,0 +1,101 @@
+"""The node's input rule: each joint state ticks the core with the latest base state.
+
+Shared by the dynamics node (live, over DDS) and ``ffm-analyze`` (offline, from a bag), so
+the two pair, refuse and reset identically. No rclpy here: messages come in (ROS messages,
+or anything with the same fields), a core ``Tick`` or an error comes out.
+
+Rules, in the order applied to a joint state:
+
+1. its joints are read by name (:class:`~ffm_dynamics.conversions.JointStateReader`);
+2. a stamp older than the previous joint state's starts a new timeline: the core is reset
+   and this joint state is refused (``stamp_backwards``);
+3. without a valid base state yet it is refused (``no_base_state``);
+4. the base state it pairs with is the latest received whose stamp is not after its own
+   (the latest received if all are after it): a node running late, with newer base states
+   already taken, still pairs it as one keeping up would, and a replayed bag gives the
+   pairs of its log order;
+5. a base state more than ``stale_timeout`` [s] from it, either way, is stale
+   (``stale_base_state``);
+6. the state is validated and the core steps.
+
+A base state is kept when valid (else refused, the previous ones staying in force), with the
+last :data:`BASE_HISTORY` of them; one whose stamp goes backwards starts a new timeline (the
+earlier ones are forgotten) and is reported.
+"""
+
+from collections import deque
+
+from .conversions import InputError, JointStateReader, base_state_arrays, stamp_to_ns
+from .core import InvalidStateError, state_from_ros
+
+__all__ = ['BASE_HISTORY', 'InputError', 'InputPairing', 'InvalidStateError']
+
+#: Base states kept for pairing [messages]: 50 ms of a 1 kHz base state, more than a late
+#: node lags before its best-effort input queues (depth 10) overflow anyway.
+BASE_HISTORY = 50
+
+
+class InputPairing:
+    """Pair joint states with the latest base state and step ``core`` on each pair.
+
+    Errors: :class:`~ffm_dynamics.conversions.InputError` (``reason`` a counter name) and
+    :class:`~ffm_dynamics.core.InvalidStateError` (NaN, Inf, bad quaternion), which callers
+    prefix with ``base_state_`` or ``joint_state_`` when counting.
+    """
+
+    def __init__(self, core, joint_names, stale_timeout: float):
+        self.core = core
+        self.reader = JointStateReader(joint_names)
+        self.stale_timeout = stale_timeout
+        self.bases = deque(maxlen=BASE_HISTORY)
+        """``(stamp [ns], (position (3) [m], quaternion xyzw (4), twist (6) [m/s, rad/s]))``
+        of the valid base states received, oldest first."""
+        self.last_joint_stamp_ns = None
+
+    def accept_base(self, msg):
+        """Take a ``nav_msgs/Odometry`` as the base state in force.
+
+        Returns None, or an :class:`InputError` to report when its stamp went backwards (it
+        is kept all the same). Raises :class:`InvalidStateError` for an unusable one, which
+        is not kept.
+        """
+        stamp_ns = stamp_to_ns(msg.header.stamp)
+        position, quaternion, twist = base_state_arrays(msg)
+        q, v = state_from_ros(position, quaternion, twist, (), ())
+        notice = None
+        if self.bases and stamp_ns < self.bases[-1][0]:
+            notice = InputError('stamp_backwards', 'base_state stamp went back from '
+                                f'{self.bases[-1][0]} to {stamp_ns} ns: new timeline')
+            self.bases.clear()
+        self.bases.append((stamp_ns, (q[0:3], q[3:7], v)))
+        return notice
+
+    def tick(self, msg):
+        """Step the core on a ``sensor_msgs/JointState`` and the base state; return the Tick."""
+        positions, velocities = self.reader.read(msg)
+        base_position, base_quaternion, base_twist = self._base_for(
+            stamp_to_ns(msg.header.stamp))
+        q, v = state_from_ros(base_position, base_quaternion, base_twist, positions,
+                              velocities)
+        return self.core.step(q, v)
+
+    def _base_for(self, stamp_ns):
+        """The base state to pair with a joint state stamped ``stamp_ns``; refuse one that
+        goes back in time or has no fresh base state."""
+        last, self.last_joint_stamp_ns = self.last_joint_stamp_ns, stamp_ns
+        if last is not None and stamp_ns < last:
+            self.core.reset()
+            raise InputError('stamp_backwards', f'joint_states stamp went back from {last} to '
+                             f'{stamp_ns} ns; state reset, next message starts afresh')
+        if not self.bases:
+            raise InputError('no_base_state', 'no valid base_state received yet')
+        base_stamp_ns, base = self.bases[-1]
+        for candidate in reversed(self.bases):
+            if candidate[0] <= stamp_ns:
+                base_stamp_ns, base = candidate
+                break
+        age_ns = stamp_ns - base_stamp_ns
+        if abs(age_ns) > self.stale_timeout * 1e9:
+            raise InputError('stale_base_state', f'base_state is {age_ns * 1e-9:+.3f} s from '
+                             f'the joint state (stale_timeout {self.stale_timeout} s)')
+        return base
