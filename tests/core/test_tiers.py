@@ -15,7 +15,6 @@ TOL = 1e-9
 def _path_to_singularity(name, base, index, steps=200):
     """States along a straight line in joint space from a sample to the stretched arm."""
     q0, v = states(name, base)[index]
-    model = robot(name, base).model
     out = []
     for s in np.linspace(0.0, 1.0, steps):
         q = q0.copy()

@@ -65,8 +65,9 @@ class NodeDriver:
         """Send the probe state until the node answers it.
 
         Discovery is complete on the node's side only once a message gets through: the first
-        samples of a new match can be lost. Probes (stamped ``probe_ns``) answered are the node's first ticks; a
-        test comparing with a core replays ``probe_answers()`` of them first.
+        samples of a new match can be lost. Probes (stamped ``probe_ns``) answered are the
+        node's first ticks; a test comparing with a core replays ``probe_answers()`` of them
+        first.
         """
         deadline = time.monotonic() + timeout
         while not self.outputs("conditioning"):

@@ -14,8 +14,8 @@ from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescr
 from rclpy.exceptions import ParameterException as RclpyParameterException
 from rclpy.parameter import Parameter
 
-from .core import (ROBOTS, SUGGESTED_THRESHOLDS, RobotConfigError, UnknownFrameError, UnknownJointError,
-                   load_robot)
+from .core import (ROBOTS, SUGGESTED_THRESHOLDS, RobotConfigError, UnknownFrameError,
+                   UnknownJointError, load_robot)
 from .core import ParameterError as CoreParameterError
 
 __all__ = ['ParameterError', 'declare_robot_parameters', 'declare_dynamics_parameters',
@@ -81,7 +81,8 @@ DYNAMICS_PARAMETERS = (
      '[units of sigma(Gamma)]; must exceed sigma_c3', {'lo': 0.0, 'hi': 1.0e3}),
     ('sigma_c3', PANDA['sigma_c3'], D, 'sigma_G threshold below which the inverse is frozen '
      '[units of sigma(Gamma)]', {'lo': 0.0, 'hi': 1.0e3}),
-    ('lambda_j', PANDA['lambda_j'], D, 'Tikhonov damping of the damped tier [units of sigma(J_oplus)]; > 0',
+    ('lambda_j', PANDA['lambda_j'], D,
+     'Tikhonov damping of the damped tier [units of sigma(J_oplus)]; > 0',
      {'lo': 0.0, 'hi': 1.0e3}),
     ('hysteresis', 0.0, D, 'band above each threshold that sigma_G must clear to leave a '
      'lower tier [units of sigma(Gamma)]; 0 = tiers exactly as specified',
