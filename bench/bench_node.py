@@ -4,7 +4,8 @@
 
 Three processes: a load publisher (joint_states and base_state at ``--rate``, each joint state
 stamped with its publish time), the node under test, and this one, which receives the node's
-``~/conditioning`` and takes latency as receipt time minus stamp (one host, one clock). The
+``~/conditioning`` (and the two other outputs) and takes latency on ``~/conditioning`` as
+receipt time minus stamp (one host, one clock). The
 baseline is a relay that answers each joint state with an empty Conditioning and does no
 math: the ratios below say what the dynamics cost on top of rclpy and DDS on this machine.
 Writes bench/results/node.json.
@@ -21,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from ffm_dynamics_msgs.msg import Conditioning
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -104,36 +105,26 @@ def _stop(proc):
     return proc.stdout.read()
 
 
-def measure(server_args, rate, seconds):
-    """Run the load against one server; return its figures."""
+def _drop(msg):
+    """Receive and forget."""
+
+
+def measure(server_args, rate, seconds, full_output):
+    """Run the load against one server; return its figures. Both children end in any case."""
     server = _child(server_args)
+    load = None
     context = rclpy.Context()
     rclpy.init(context=context)
-    node = rclpy.create_node('ffm_bench_receiver', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
-    latencies = []
-
-    def received(msg):
-        latencies.append(time.time_ns() - stamp_to_ns(msg.header.stamp))
-    node.create_subscription(Conditioning, '/ffm_dynamics/conditioning', received,
-                             QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE))
-    deadline = time.monotonic() + 30.0
-    while node.count_publishers('/ffm_dynamics/conditioning') == 0:
-        if time.monotonic() > deadline:
-            raise RuntimeError('the server never came up:\n' + _stop(server))
-        executor.spin_once(timeout_sec=0.05)
-    load = _child([__file__, 'publish', str(rate), str(seconds)])
-    end = time.monotonic() + seconds + 40.0
-    while load.poll() is None and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    drain = time.monotonic() + 1.0
-    while time.monotonic() < drain:
-        executor.spin_once(timeout_sec=0.01)
-    load_output = _stop(load)
-    _stop(server)
-    node.destroy_node()
-    rclpy.try_shutdown(context=context)
+    try:
+        load, latencies = _receive(
+            context, server, rate, seconds, full_output,
+            lambda: _child([__file__, 'publish', str(rate), str(seconds)]))
+        load_output = _stop(load)
+    finally:
+        if load is not None:
+            _stop(load)
+        _stop(server)
+        rclpy.try_shutdown(context=context)
     if load.returncode != 0:
         raise RuntimeError(f'the load publisher failed: {load_output}')
     sent = int(load_output.split()[-1])
@@ -144,16 +135,52 @@ def measure(server_args, rate, seconds):
             'p99_ms': float(np.percentile(lat, 99)) if len(lat) else float('nan')}
 
 
+def _receive(context, server, rate, seconds, full_output, start_load):
+    """Receive the server's outputs while the load runs; return (load process, latencies)."""
+    node = rclpy.create_node('ffm_bench_receiver', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    latencies = []
+
+    def received(msg):
+        latencies.append(time.time_ns() - stamp_to_ns(msg.header.stamp))
+    deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(Conditioning, '/ffm_dynamics/conditioning', received, deep)
+    # With --all-outputs the other outputs are received too (and dropped).
+    if full_output:
+        node.create_subscription(SelfMotion, '/ffm_dynamics/self_motion', _drop, deep)
+        node.create_subscription(ReducedDynamics, '/ffm_dynamics/reduced_dynamics', _drop,
+                                 deep)
+    deadline = time.monotonic() + 30.0
+    while node.count_publishers('/ffm_dynamics/conditioning') == 0:
+        if time.monotonic() > deadline:
+            raise RuntimeError('the server never came up:\n' + _stop(server))
+        executor.spin_once(timeout_sec=0.05)
+    load = start_load()
+    end = time.monotonic() + seconds + 40.0
+    while load.poll() is None and time.monotonic() < end:
+        executor.spin_once(timeout_sec=0.01)
+    drain = time.monotonic() + 1.0
+    while time.monotonic() < drain:
+        executor.spin_once(timeout_sec=0.01)
+    executor.shutdown()
+    node.destroy_node()
+    return load, latencies
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rate', type=float, default=1000.0, help='input rate [Hz]')
     parser.add_argument('--seconds', type=float, default=10.0, help='load duration [s]')
+    parser.add_argument('--all-outputs', action='store_true',
+                        help='also receive ~/self_motion and ~/reduced_dynamics (the receiver '
+                        'then competes for the two cores too)')
     args = parser.parse_args()
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     script = Path(__file__).resolve()
-    baseline = measure([str(script), 'relay'], args.rate, args.seconds)
+    baseline = measure([str(script), 'relay'], args.rate, args.seconds, full_output=False)
     node = measure(['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)],
-                   args.rate, args.seconds)
+                   args.rate, args.seconds, full_output=args.all_outputs)
     print(f'\nnode benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
           'from another process')
     print(f'{"":14}{"sent":>7}{"outputs":>9}{"skipped":>9}{"rate Hz":>9}{"p50 ms":>9}'

@@ -14,6 +14,7 @@ used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
 (:mod:`ffm_dynamics.core`): the node only validates, converts and publishes.
 """
 
+import gc
 import sys
 
 import rclpy
@@ -31,6 +32,7 @@ from .core import DynamicsCore, InvalidStateError
 from .core import ParameterError as CoreParameterError
 from .health import Health
 from .pairing import InputPairing
+from .spin import spin_with_fast_inputs
 from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
                      declare_robot_parameters, load_robot_from_parameters,
                      read_dynamics_parameters, threshold_error)
@@ -83,8 +85,11 @@ class DynamicsNode(Node):
         self._pub_reduced = self.create_publisher(ReducedDynamics, '~/reduced_dynamics',
                                                   OUTPUT_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS)
-        self.create_subscription(JointState, 'joint_states', self._on_joint_state, INPUT_QOS)
+        # Base state first: when both are ready, the joint state then pairs with the newest.
+        self.inputs = (
+            self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS),
+            self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                     INPUT_QOS))
         if self.params.tick_mode == 'timer':
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
@@ -160,7 +165,9 @@ class DynamicsNode(Node):
         self._decimation_count += 1
         if self._decimation_count >= self.params.reduced_dynamics_decimation:
             self._decimation_count = 0
-            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
+            # The largest message (about 8 kB): filled and serialised only for a listener.
+            if self._pub_reduced.get_subscription_count():
+                self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
         self.health.published()
 
     def _publish_diagnostics(self):
@@ -177,8 +184,14 @@ def main(args=None):
         print(f'dynamics_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
+    # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
+    # collector, whose full passes over them would otherwise stall a tick for milliseconds.
+    gc.freeze()
     try:
-        rclpy.spin(node)
+        if node.params.tick_mode == 'joint_state':
+            spin_with_fast_inputs(node, node.inputs)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:

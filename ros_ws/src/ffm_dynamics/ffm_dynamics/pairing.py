@@ -16,7 +16,7 @@ Rules, in the order applied to a joint state:
    pairs of its log order;
 5. a base state more than ``stale_timeout`` [s] from it, either way, is stale
    (``stale_base_state``);
-6. the state is validated and the core steps.
+6. the core steps, validating the state (NaN, Inf: ``InvalidStateError``).
 
 A base state is kept when valid (else refused, the previous ones staying in force), with the
 last :data:`BASE_HISTORY` of them; one whose stamp goes backwards starts a new timeline (the
@@ -24,6 +24,8 @@ earlier ones are forgotten) and is reported.
 """
 
 from collections import deque
+
+import numpy as np
 
 from .conversions import InputError, JointStateReader, base_state_arrays, stamp_to_ns
 from .core import InvalidStateError, state_from_ros
@@ -75,9 +77,9 @@ class InputPairing:
         positions, velocities = self.reader.read(msg)
         base_position, base_quaternion, base_twist = self._base_for(
             stamp_to_ns(msg.header.stamp))
-        q, v = state_from_ros(base_position, base_quaternion, base_twist, positions,
-                              velocities)
-        return self.core.step(q, v)
+        # The base part was validated when accepted; the core's step validates the whole.
+        return self.core.step(np.concatenate((base_position, base_quaternion, positions)),
+                              np.concatenate((base_twist, velocities)))
 
     def _base_for(self, stamp_ns):
         """The base state to pair with a joint state stamped ``stamp_ns``; refuse one that

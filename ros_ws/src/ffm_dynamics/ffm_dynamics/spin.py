@@ -1,0 +1,62 @@
+"""Serving a node whose input subscriptions run at 1 kHz: a lean wait loop beside the executor.
+
+rclpy's executors rebuild their wait set and wrap every callback in a task on each wake-up,
+about 0.15 ms of Python per message on these machines: at 1 kHz on two input topics that is
+most of a core. :func:`spin_with_fast_inputs` waits on the given subscriptions alone, takes
+every message ready (in the order the subscriptions are given) and calls their callbacks
+directly; everything else of the node (parameter services, timers) is served by a
+``SingleThreadedExecutor`` at most every ``SERVICE_PERIOD``, on the same thread, so no
+callback ever runs concurrently with another.
+
+It uses rclpy's wait-set binding (``rclpy.impl.implementation_singleton``), the one the
+executors themselves use, as shipped with ROS 2 Jazzy's rclpy 7.x.
+"""
+
+import time
+from contextlib import ExitStack
+
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+__all__ = ['SERVICE_PERIOD', 'spin_with_fast_inputs']
+
+#: Longest wait between two services of the node's other entities [s]: parameter requests and
+#: timers (diagnostics at 1 Hz) are answered within it.
+SERVICE_PERIOD = 0.01
+
+
+def spin_with_fast_inputs(node, subscriptions):
+    """Serve ``node`` until its context shuts down; ``subscriptions`` by the lean loop."""
+    context = node.context
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+    timeout_ns = int(SERVICE_PERIOD * 1e9)
+    next_service = time.monotonic()
+    try:
+        with ExitStack() as handles:
+            handles.enter_context(context.handle)
+            for sub in subscriptions:
+                handles.enter_context(sub.handle)
+            while context.ok():
+                _serve_ready(wait_set, subscriptions, timeout_ns)
+                now = time.monotonic()
+                if now >= next_service:
+                    executor.spin_once(timeout_sec=0.0)
+                    next_service = now + SERVICE_PERIOD
+    finally:
+        executor.shutdown()
+
+
+def _serve_ready(wait_set, subscriptions, timeout_ns):
+    """Wait up to ``timeout_ns`` for input; run the callback of every message then ready."""
+    wait_set.clear_entities()
+    for sub in subscriptions:
+        wait_set.add_subscription(sub.handle)
+    wait_set.wait(timeout_ns)
+    ready = wait_set.get_ready_entities('subscription')
+    for sub in subscriptions:
+        if sub.handle.pointer in ready:
+            handle, msg_type, raw, callback = sub.handle, sub.msg_type, sub.raw, sub.callback
+            while (taken := handle.take_message(msg_type, raw)) is not None:
+                callback(taken[0])
