@@ -38,6 +38,15 @@ if [ -f "$_ffm_root/ros_ws/install/local_setup.bash" ]; then
   source "$_ffm_root/ros_ws/install/local_setup.bash"
 fi
 
+# The console scripts (dynamics_node, sim_node, ffm-replay, ffm-record, ffm-analyze) by name,
+# as `ros2 run ffm_dynamics NAME` finds them.
+if [ -d "$_ffm_root/ros_ws/install/ffm_dynamics/lib/ffm_dynamics" ]; then
+  case ":$PATH:" in
+    *":$_ffm_root/ros_ws/install/ffm_dynamics/lib/ffm_dynamics:"*) ;;
+    *) export PATH="$_ffm_root/ros_ws/install/ffm_dynamics/lib/ffm_dynamics:$PATH" ;;
+  esac
+fi
+
 # Fast DDS, the middleware both paths ship. Discovery stays on this host unless the user says
 # otherwise (export ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET to reach other machines).
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_fastrtps_cpp}"

@@ -41,8 +41,9 @@ from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 __all__ = ['DynamicsNode', 'main']
 
 # High-rate state inputs: best effort matches reliable and best-effort publishers alike; a
-# depth of 10 absorbs a scheduling hiccup of several ms at 1 kHz without growing latency.
-INPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT,
+# depth of 50 absorbs a stall of 50 ms at 1 kHz (a loaded two-core machine sees such stalls)
+# so that no tick is lost; only a longer one drops the oldest inputs.
+INPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Outputs: reliable, so recorders and controllers see every tick; depth 10 as for the inputs.
 OUTPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,

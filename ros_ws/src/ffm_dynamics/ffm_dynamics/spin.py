@@ -2,9 +2,9 @@
 
 rclpy's executors rebuild their wait set and wrap every callback in a task on each wake-up,
 about 0.15 ms of Python per message on these machines: at 1 kHz on two input topics that is
-most of a core. :func:`spin_with_fast_inputs` waits on the given subscriptions alone, takes
-every message ready (in the order the subscriptions are given) and calls their callbacks
-directly; everything else of the node (parameter services, timers) is served by a
+most of a core. :func:`spin_with_fast_inputs` waits on the given subscriptions alone, then
+takes every message there is, one per subscription per round in the order given, and calls
+their callbacks directly; everything else of the node (parameter services, timers) is served by a
 ``SingleThreadedExecutor`` at most every ``SERVICE_PERIOD``, on the same thread, so no
 callback ever runs concurrently with another.
 
@@ -54,9 +54,14 @@ def _serve_ready(wait_set, subscriptions, timeout_ns):
     for sub in subscriptions:
         wait_set.add_subscription(sub.handle)
     wait_set.wait(timeout_ns)
-    ready = wait_set.get_ready_entities('subscription')
-    for sub in subscriptions:
-        if sub.handle.pointer in ready:
-            handle, msg_type, raw, callback = sub.handle, sub.msg_type, sub.raw, sub.callback
-            while (taken := handle.take_message(msg_type, raw)) is not None:
-                callback(taken[0])
+    # Rounds of one message per subscription, in the order given, until all are empty: a base
+    # state that arrived while a joint state was being served is taken before the next joint
+    # state, as the order of arrival has it.
+    took = True
+    while took:
+        took = False
+        for sub in subscriptions:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is not None:
+                sub.callback(taken[0])
+                took = True

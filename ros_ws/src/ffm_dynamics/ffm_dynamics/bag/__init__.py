@@ -1,0 +1,7 @@
+"""Rosbag2 bags (Jazzy format, metadata version 9) without rosbag2: replay, record, analyze.
+
+Bags are read and written with ``rosbags`` (pip). Messages travel as the CDR bytes a bag
+stores: ``ffm-replay`` publishes them as they are, ``ffm-record`` writes what it takes, and
+``ffm-analyze`` (de)serializes them with rclpy's type support, with no DDS involved. The
+message definitions a bag carries come from :mod:`ffm_dynamics.bag.typestore`.
+"""

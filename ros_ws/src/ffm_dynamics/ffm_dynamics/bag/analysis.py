@@ -1,0 +1,188 @@
+"""Run the core offline on a bag's joint and base states, as the dynamics node would.
+
+The bag's messages are taken in log-time order (the order a recorder received them, the order
+``ffm-replay`` sends them), paired by :class:`~ffm_dynamics.pairing.InputPairing`, the node's
+own rule, and each tick is filled into the node's three output messages by the node's own
+:mod:`~ffm_dynamics.conversions` functions, stamped with the joint state's stamp and logged at
+the joint state's log time. (De)serialization is rclpy's, with no DDS.
+"""
+
+import csv
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+from rclpy.serialization import deserialize_message, serialize_message
+
+from ..conversions import (InputError, fill_conditioning, fill_reduced_dynamics,
+                           fill_self_motion, new_outputs, stamp_to_ns)
+from ..core import InvalidStateError
+from ..pairing import InputPairing
+from .bagio import BagError, add_topic, message_class, messages, open_bag, open_writer
+
+__all__ = ['BASE_TOPIC', 'CSV_COLUMNS', 'GOLDEN_COLUMNS', 'JOINT_TOPIC', 'OUTPUT_TYPES',
+           'Series', 'analyze', 'read_csv', 'write_csv']
+
+JOINT_TOPIC = '/joint_states'
+BASE_TOPIC = '/base_state'
+JOINT_TYPE = 'sensor_msgs/msg/JointState'
+BASE_TYPE = 'nav_msgs/msg/Odometry'
+#: Output name (under the node's namespace) -> message type.
+OUTPUT_TYPES = {'conditioning': 'ffm_dynamics_msgs/msg/Conditioning',
+                'self_motion': 'ffm_dynamics_msgs/msg/SelfMotion',
+                'reduced_dynamics': 'ffm_dynamics_msgs/msg/ReducedDynamics'}
+#: Columns of ``--csv``; ``stamp_ns`` is the joint state's stamp [ns], ``t`` seconds since the
+#: first tick's stamp, the others as in ``Conditioning`` and ``SelfMotion``.
+CSV_COLUMNS = ('stamp_ns', 't', 'sigma_g', 'sigma_max', 'kappa', 'sigma_min_j', 'tier',
+               'lambda_j', 'sigma_c2', 'sigma_c3', 'ticks_in_tier', 'zeta', 'mu_k', 'frozen')
+#: Columns of the committed golden file.
+GOLDEN_COLUMNS = ('stamp_ns', 'sigma_g', 'tier')
+
+
+@dataclass
+class Series:
+    """What an analysis computed, one entry per tick (the time series the plots take)."""
+
+    joint_names: tuple
+    rows: list = field(default_factory=list)
+    """Dicts keyed by :data:`CSV_COLUMNS` (``t`` filled by :meth:`column`)."""
+    n_hat: list = field(default_factory=list)
+    """(n,) arrays [rad/s per unit zeta]."""
+    rejected: Counter = field(default_factory=Counter)
+    """Refused inputs by reason, as the node counts them."""
+
+    def add(self, stamp_ns, tick):
+        self.rows.append({'stamp_ns': stamp_ns, 'sigma_g': tick.sigma_g,
+                          'sigma_max': tick.sigma_max, 'kappa': tick.kappa,
+                          'sigma_min_j': tick.sigma_min_j, 'tier': int(tick.tier),
+                          'lambda_j': tick.lambda_j, 'sigma_c2': tick.sigma_c2,
+                          'sigma_c3': tick.sigma_c3, 'ticks_in_tier': tick.ticks_in_tier,
+                          'zeta': tick.zeta, 'mu_k': tick.mu_k, 'frozen': int(tick.frozen)})
+        self.n_hat.append(np.array(tick.n_hat, dtype=float))
+
+    def column(self, name) -> np.ndarray:
+        """One column over ticks; ``t`` is [s] since the first stamp."""
+        if name == 't':
+            stamps = np.array([r['stamp_ns'] for r in self.rows], dtype=np.int64)
+            return (stamps - stamps[:1].sum()) * 1e-9 if stamps.size else stamps * 1.0
+        return np.array([r[name] for r in self.rows])
+
+    def plot(self, directory, title=''):
+        """Write the demo's plots (:func:`ffm_dynamics.plots.save_plots`); return the paths."""
+        from ..plots import save_plots
+        n = len(self.joint_names) if self.n_hat and self.n_hat[0].size else 0
+        n_hat = np.array(self.n_hat).reshape(len(self.rows), n)
+        return save_plots(directory, self.column('t'), self.column('sigma_g'),
+                          self.column('sigma_min_j'), self.column('tier'),
+                          self.column('sigma_c2'), self.column('sigma_c3'), n_hat,
+                          self.column('zeta'), self.joint_names, title=title)
+
+
+def _connection(reader, topic, msgtype):
+    found = [c for c in reader.connections if c.topic == topic]
+    if not found:
+        present = ', '.join(sorted({c.topic for c in reader.connections})) or 'none'
+        raise BagError(f'{reader.path}: no topic {topic} ({msgtype}) in the bag; its topics: '
+                       f'{present}')
+    for conn in found:
+        if conn.msgtype != msgtype:
+            raise BagError(f'{reader.path}: topic {topic} has type {conn.msgtype!r}, expected '
+                           f'{msgtype!r}')
+    return found
+
+
+def _deserialize(raw, cls, topic, reader):
+    try:
+        return deserialize_message(bytes(raw), cls)
+    except Exception as exc:  # noqa: BLE001 - rclpy raises plain exceptions on bad CDR
+        raise BagError(f'{reader.path}: a {topic} message does not deserialize '
+                       f'({type(exc).__name__})') from None
+
+
+def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/ffm_dynamics',
+            joint_topic=JOINT_TOPIC, base_topic=BASE_TOPIC) -> Series:
+    """Tick ``core`` on the bag's inputs; write the outputs to a new bag ``out`` if given.
+
+    ``robot``, ``params`` and ``core`` as from :func:`ffm_dynamics.bag.params_file.
+    load_dynamics`. Output topics are ``{namespace}/conditioning`` etc.
+    """
+    if params.tick_mode != 'joint_state':
+        raise BagError(f"tick_mode {params.tick_mode!r}: offline analysis reproduces the node's "
+                       "tick_mode 'joint_state' only (timer mode depends on the wall clock)")
+    pairing = InputPairing(core, robot.joint_names, params.stale_timeout)
+    outputs = new_outputs(robot.joint_names, robot.base_frame, params.world_frame)
+    series = Series(tuple(robot.joint_names))
+    with open_bag(bag) as reader:
+        joint = _connection(reader, joint_topic, JOINT_TYPE)
+        base = _connection(reader, base_topic, BASE_TYPE)
+        joint_cls, base_cls = message_class(JOINT_TYPE), message_class(BASE_TYPE)
+        joint_ids = {c.id for c in joint}
+        writer = open_writer(out, storage) if out is not None else None
+        try:
+            conns = ({name: add_topic(writer, f'{namespace}/{name}', msgtype)
+                      for name, msgtype in OUTPUT_TYPES.items()} if writer else {})
+            decimation = 0
+            for conn, log_ns, raw in messages(reader, joint + base):
+                if conn.id not in joint_ids:
+                    msg = _deserialize(raw, base_cls, base_topic, reader)
+                    try:
+                        notice = pairing.accept_base(msg)
+                    except InvalidStateError as exc:
+                        series.rejected[f'base_state_{exc.reason}'] += 1
+                        continue
+                    if notice is not None:
+                        series.rejected[notice.reason] += 1
+                    if msg.header.frame_id:
+                        outputs[2].header.frame_id = msg.header.frame_id
+                    continue
+                msg = _deserialize(raw, joint_cls, joint_topic, reader)
+                try:
+                    tick = pairing.tick(msg)
+                except InputError as exc:
+                    series.rejected[exc.reason] += 1
+                    continue
+                except InvalidStateError as exc:
+                    series.rejected[f'joint_state_{exc.reason}'] += 1
+                    continue
+                stamp = msg.header.stamp
+                series.add(stamp_to_ns(stamp), tick)
+                if writer is None:
+                    continue
+                writer.write(conns['conditioning'], log_ns,
+                             serialize_message(fill_conditioning(outputs[0], tick, stamp)))
+                writer.write(conns['self_motion'], log_ns,
+                             serialize_message(fill_self_motion(outputs[1], tick, stamp)))
+                # The node's decimation: every N-th published tick, counted from the first.
+                decimation += 1
+                if decimation >= params.reduced_dynamics_decimation:
+                    decimation = 0
+                    writer.write(conns['reduced_dynamics'], log_ns, serialize_message(
+                        fill_reduced_dynamics(outputs[2], tick, stamp)))
+        except BaseException:
+            if writer is not None:
+                writer.abort()
+            raise
+        if writer is not None:
+            writer.close()
+    return series
+
+
+def _format(value):
+    return repr(value) if isinstance(value, float) else str(value)
+
+
+def write_csv(path, series: Series, columns=CSV_COLUMNS, every: int = 1):
+    """Write ``columns`` of every ``every``-th tick; floats in full precision (``repr``)."""
+    t = series.column('t')
+    with open(path, 'w', newline='') as stream:
+        out = csv.writer(stream, lineterminator='\n')
+        out.writerow(columns)
+        for i in range(0, len(series.rows), every):
+            row = {**series.rows[i], 't': float(t[i])}
+            out.writerow([_format(row[c]) for c in columns])
+
+
+def read_csv(path) -> list:
+    """Rows of a CSV written by :func:`write_csv`, as dicts of strings."""
+    with open(path, newline='') as stream:
+        return list(csv.DictReader(stream))

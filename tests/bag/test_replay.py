@@ -1,0 +1,163 @@
+"""Replay the fixture into the running node over DDS; its outputs equal ``ffm-analyze``'s.
+
+The node runs as its own process, started fresh for each replay (the fixture's stamps are
+from the past and a node that saw later stamps would refuse them). Discovery is complete
+before the first replayed message on both links:
+
+- node -> this test: a probe state (stamped 1 s, before the fixture) is sent until the node's
+  three outputs answer it (``helpers.node_driver``'s handshake); the answered probes are
+  ticks of the node, so the offline analysis runs on the same probes followed by the fixture;
+- replayer -> node: ``ffm-replay --wait-for-subscribers 1`` starts once the node's
+  subscriptions are matched, then settles.
+
+Then every output must arrive, equal to the analysis, with the same stamps.
+"""
+
+from rclpy.serialization import serialize_message
+from rosbags.rosbag2 import Reader
+
+from diagnostic_msgs.msg import DiagnosticArray
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
+
+from ffm_dynamics.bag.bagio import add_topic, open_writer
+
+from helpers.listener import Listener
+from helpers.node_driver import (PROBE_JOINTS, PROBE_NS, PROBE_Q, PROBE_V, RELIABLE,
+                                 dynamics_node_command)
+from helpers.processes import Process
+from helpers.robot_io import joint_state, odometry
+
+from bagtools import (FIXTURE, NODE_NS, OUTPUTS, assert_messages_equal, read_bag, run_tool,
+                      script, stamp_ns)
+
+# Same computation on the same inputs in two processes, only lossless float64 serialisation
+# between them: 1e-12 leaves room for nothing but libm differences.
+TOL = 1e-12
+TYPES = {"conditioning": Conditioning, "self_motion": SelfMotion,
+         "reduced_dynamics": ReducedDynamics}
+
+
+def _last_diagnostics(listener):
+    reports = listener.messages["/diagnostics"]
+    if not reports:
+        return "none"
+    return {kv.key: kv.value for kv in reports[-1].status[0].values}
+
+
+def _handshake(listener, topics, node, timeout=30.0):
+    """Send the probe until the node answered it on all three outputs."""
+    joint_pub = listener.publisher("/joint_states", JointState, RELIABLE)
+    base_pub = listener.publisher("/base_state", Odometry, RELIABLE)
+    listener.wait_for_subscribers(joint_pub, timeout=timeout)
+    listener.wait_for_subscribers(base_pub, timeout=timeout)
+
+    def answered():
+        return all(listener.messages[t] for t in topics.values())
+    for _ in range(int(timeout / 0.5)):
+        base_pub.publish(odometry(PROBE_Q, PROBE_V, PROBE_NS))
+        joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, PROBE_NS))
+        try:
+            listener.spin_until(answered, 0.5, "the probe's answers")
+            break
+        except TimeoutError:
+            pass
+    else:
+        raise TimeoutError("the node never answered the probe\n" + node.output[-3000:])
+    listener.node.destroy_publisher(joint_pub)
+    listener.node.destroy_publisher(base_pub)
+
+
+def _with_probes(path, probes):
+    """A bag of ``probes`` probe pairs followed by the fixture, in log order."""
+    writer = open_writer(path)
+    base = add_topic(writer, "/base_state", "nav_msgs/msg/Odometry")
+    joint = add_topic(writer, "/joint_states", "sensor_msgs/msg/JointState")
+    for i in range(probes):
+        writer.write(base, 2 * i, serialize_message(odometry(PROBE_Q, PROBE_V, PROBE_NS)))
+        writer.write(joint, 2 * i + 1, serialize_message(
+            joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, PROBE_NS)))
+    with Reader(FIXTURE) as reader:
+        conns = {c.id: base if c.topic == "/base_state" else joint for c in reader.connections}
+        for conn, log_ns, raw in reader.messages():
+            writer.write(conns[conn.id], log_ns, raw)
+    writer.close()
+    return path
+
+
+def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyzed, tmp_path):
+    listener = Listener("ffm_test_replay")
+    topics = {name: f"{NODE_NS}/{name}" for name in OUTPUTS}
+    for name, topic in topics.items():
+        listener.subscribe(topic, TYPES[name])
+    listener.subscribe("/diagnostics", DiagnosticArray)
+    node = Process(dynamics_node_command())
+    replay = None
+    try:
+        _handshake(listener, topics, node)
+        replay = Process([script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1"])
+        joints = len(analyzed["inputs"]["/joint_states"])
+        try:
+            for topic in topics.values():
+                listener.spin_until(
+                    lambda t=topic: sum(stamp_ns(m) != PROBE_NS
+                                        for m in listener.messages[t]) >= joints,
+                    40.0, f"{joints} replayed outputs on {topic}")
+        except TimeoutError as exc:
+            raise TimeoutError(f"{exc}\nffm-replay: {replay.output[-2000:]}\n"
+                               f"dynamics_node: {node.output[-2000:]}\n"
+                               f"diagnostics: {_last_diagnostics(listener)}") from None
+        assert replay.wait(timeout=20.0) == 0, replay.output
+        received = {name: list(listener.messages[topic]) for name, topic in topics.items()}
+    finally:
+        listener.close()
+        for process in (replay, node):
+            if process is not None:
+                process.stop()
+    probes = sum(stamp_ns(m) == PROBE_NS for m in received["conditioning"])
+    done = run_tool("ffm-analyze", _with_probes(tmp_path / "probed", probes), "-o",
+                    tmp_path / "expected")
+    assert done.returncode == 0, done.stderr
+    expected = read_bag(tmp_path / "expected")
+    for name, topic in topics.items():
+        ours, theirs = received[name], [m for _, m in expected[topic]]
+        assert [stamp_ns(m) for m in ours] == [stamp_ns(m) for m in theirs], name
+        for i, (a, b) in enumerate(zip(theirs, ours)):
+            assert_messages_equal(a, b, TOL, context=f"{name}[{i}] ({probes} probes)")
+    # Past the probes, the node's outputs are the fixture's own analysis, stamp for stamp.
+    fixture_stamps = [stamp_ns(m) for _, m in analyzed["outputs"][f"{NODE_NS}/conditioning"]]
+    assert [stamp_ns(m) for m in received["conditioning"][probes:]] == fixture_stamps
+
+
+def test_replay_filters_topics_keeps_the_rate_and_loops():
+    listener = Listener("ffm_test_replay_loop")
+    listener.subscribe("/base_state", Odometry)
+    listener.subscribe("/joint_states", JointState)
+    rate = 5.0
+    replay = Process([script("ffm-replay"), FIXTURE, "--topics", "/base_state", "--rate",
+                      rate, "--loop", "--wait-for-subscribers", "1", "--settle", "0"])
+    try:
+        # A reliable subscription matched before the first message: every one arrives.
+        messages = listener.wait_for("/base_state", 1251 + 50, timeout=30.0)
+        first_pass = listener.receipt_times["/base_state"][:1251]
+        stamps = [stamp_ns(m) for m in messages]
+    finally:
+        listener.close()
+        code = replay.stop()
+    assert code == 0, replay.output
+    assert listener.messages["/joint_states"] == []
+    assert stamps[1251] == stamps[0], "the second pass starts over"
+    assert stamps[:1251] == sorted(stamps[:1251])
+    span = (first_pass[-1] - first_pass[0]) * 1e-9
+    bag_span = (stamps[1250] - stamps[0]) * 1e-9
+    assert abs(span - bag_span / rate) < 0.25 * bag_span / rate, (span, bag_span)
+
+
+def test_replay_without_subscribers_gives_up_after_the_timeout():
+    replay = Process([script("ffm-replay"), FIXTURE, "--topics", "/base_state",
+                      "--wait-for-subscribers", "1", "--wait-timeout", "0.5"])
+    code = replay.wait(timeout=20.0)
+    assert code == 1, replay.output
+    assert replay.output.strip() == ("ffm-replay: error: timed out after 0.5 s waiting for 1 "
+                                     "subscriber(s) on /base_state (have 0)")
