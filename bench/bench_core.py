@@ -16,10 +16,8 @@ import time
 import numpy as np
 import pinocchio as pin
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'ros_ws' / 'src' / 'ffm_dynamics'))
-
-from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS, Tier  # noqa: E402
-from ffm_dynamics.core.linalg import singular_values, svd_full  # noqa: E402
+from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS, Tier
+from ffm_dynamics.core.linalg import singular_values, svd_full
 
 TARGET = 4.0
 ROUNDS, CALLS = 7, 400
