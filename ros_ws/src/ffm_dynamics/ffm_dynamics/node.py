@@ -11,7 +11,9 @@ publishers match:
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
 used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
-(:mod:`ffm_dynamics.core`): the node only validates, converts and publishes.
+(:mod:`ffm_dynamics.core`): the node only validates, converts and publishes. Inputs are
+paired by :mod:`ffm_dynamics.pairing` (shared with ``ffm-analyze``) and, in the default tick
+mode, served by the lean loop of :mod:`ffm_dynamics.spin`.
 """
 
 import gc
@@ -45,7 +47,8 @@ __all__ = ['DynamicsNode', 'main']
 # so that no tick is lost; only a longer one drops the oldest inputs.
 INPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-# Outputs: reliable, so recorders and controllers see every tick; depth 10 as for the inputs.
+# Outputs: reliable, so recorders and controllers see every tick; depth 10 keeps a slow
+# subscriber from holding more than 10 ms of history at 1 kHz.
 OUTPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Log a rejected input at most this often [s]; every rejection is still counted.
