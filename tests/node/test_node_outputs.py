@@ -3,6 +3,9 @@
 import numpy as np
 import pytest
 import yaml
+from nav_msgs.msg import Odometry
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
 from ffm_dynamics.core import DynamicsCore, load_robot, state_from_ros
 
@@ -93,5 +96,34 @@ def test_remapped_inputs_and_namespace():
         for _ in range(driver.probe_answers()):
             core.step(PROBE_Q, PROBE_V)
         _assert_outputs_equal(out, core.step(q, v))
+    finally:
+        driver.close()
+
+
+def test_best_effort_publishers_are_served_too():
+    robot, _ = _config_core()
+    driver = NodeDriver()
+    best_effort = QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+    try:
+        joint_pub = driver.listener.publisher("joint_states", JointState, best_effort)
+        base_pub = driver.listener.publisher("base_state", Odometry, best_effort)
+        driver.listener.wait_for_subscribers(joint_pub)
+        driver.listener.wait_for_subscribers(base_pub)
+        q, v = random_states(robot.model, 1, seed=11)[0]
+        # Best effort may lose the first samples of a new match: resend until answered.
+        for attempt in range(40):
+            ns = T0 + attempt * DT
+            base_pub.publish(odometry(q, v, ns))
+            joint_pub.publish(joint_state(robot.joint_names, q, v, ns))
+            try:
+                driver.listener.spin_until(
+                    lambda: any(m.header.stamp.sec == ns // 10**9 and
+                                m.header.stamp.nanosec == ns % 10**9
+                                for m in driver.outputs("conditioning")), 0.5, "an answer")
+                break
+            except TimeoutError:
+                continue
+        else:
+            raise AssertionError("no answer to best-effort publishers\n" + driver.process.output)
     finally:
         driver.close()
