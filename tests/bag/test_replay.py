@@ -5,8 +5,9 @@ from the past and a node that saw later stamps would refuse them). Discovery is 
 before the first replayed message on both links:
 
 - node -> this test: a probe state (stamped 1 s, before the fixture) is sent until the node's
-  three outputs answer it (``helpers.node_driver``'s handshake); the answered probes are
-  ticks of the node, so the offline analysis runs on the same probes followed by the fixture;
+  three outputs answer it (the handshake of ``helpers.node_driver.NodeDriver``); the answered
+  probes are ticks of the node, so the offline analysis runs on the same probes followed by
+  the fixture;
 - replayer -> node: ``ffm-replay --wait-for-subscribers 1`` starts once the node's
   subscriptions are matched, then settles.
 
@@ -16,16 +17,13 @@ Then every output must arrive, equal to the analysis, with the same stamps.
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader
 
-from diagnostic_msgs.msg import DiagnosticArray
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.bag.bagio import add_topic, open_writer
 
 from helpers.listener import Listener
-from helpers.node_driver import (PROBE_JOINTS, PROBE_NS, PROBE_Q, PROBE_V, RELIABLE,
-                                 dynamics_node_command)
+from helpers.node_driver import PROBE_JOINTS, PROBE_NS, PROBE_Q, PROBE_V, NodeDriver
 from helpers.processes import Process
 from helpers.robot_io import joint_state, odometry
 
@@ -35,8 +33,6 @@ from bagtools import (FIXTURE, NODE_NS, OUTPUTS, assert_messages_equal, read_bag
 # Same computation on the same inputs in two processes, only lossless float64 serialisation
 # between them: 1e-12 leaves room for nothing but libm differences.
 TOL = 1e-12
-TYPES = {"conditioning": Conditioning, "self_motion": SelfMotion,
-         "reduced_dynamics": ReducedDynamics}
 
 
 def _last_diagnostics(listener):
@@ -44,29 +40,6 @@ def _last_diagnostics(listener):
     if not reports:
         return "none"
     return {kv.key: kv.value for kv in reports[-1].status[0].values}
-
-
-def _handshake(listener, topics, node, timeout=30.0):
-    """Send the probe until the node answered it on all three outputs."""
-    joint_pub = listener.publisher("/joint_states", JointState, RELIABLE)
-    base_pub = listener.publisher("/base_state", Odometry, RELIABLE)
-    listener.wait_for_subscribers(joint_pub, timeout=timeout)
-    listener.wait_for_subscribers(base_pub, timeout=timeout)
-
-    def answered():
-        return all(listener.messages[t] for t in topics.values())
-    for _ in range(int(timeout / 0.5)):
-        base_pub.publish(odometry(PROBE_Q, PROBE_V, PROBE_NS))
-        joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, PROBE_NS))
-        try:
-            listener.spin_until(answered, 0.5, "the probe's answers")
-            break
-        except TimeoutError:
-            pass
-    else:
-        raise TimeoutError("the node never answered the probe\n" + node.output[-3000:])
-    listener.node.destroy_publisher(joint_pub)
-    listener.node.destroy_publisher(base_pub)
 
 
 def _with_probes(path, probes):
@@ -87,35 +60,29 @@ def _with_probes(path, probes):
 
 
 def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyzed, tmp_path):
-    listener = Listener("ffm_test_replay")
-    topics = {name: f"{NODE_NS}/{name}" for name in OUTPUTS}
-    for name, topic in topics.items():
-        listener.subscribe(topic, TYPES[name])
-    listener.subscribe("/diagnostics", DiagnosticArray)
-    node = Process(dynamics_node_command())
+    driver = NodeDriver()  # the node as its own process, past the probe handshake
     replay = None
     try:
-        _handshake(listener, topics, node)
         replay = Process([script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1"])
         joints = len(analyzed["inputs"]["/joint_states"])
         try:
-            for topic in topics.values():
-                listener.spin_until(
-                    lambda t=topic: sum(stamp_ns(m) != PROBE_NS
-                                        for m in listener.messages[t]) >= joints,
-                    40.0, f"{joints} replayed outputs on {topic}")
+            for name in OUTPUTS:
+                driver.listener.spin_until(
+                    lambda n=name: sum(stamp_ns(m) != PROBE_NS
+                                       for m in driver.outputs(n)) >= joints,
+                    40.0, f"{joints} replayed outputs on {driver.topics[name]}")
         except TimeoutError as exc:
             raise TimeoutError(f"{exc}\nffm-replay: {replay.output[-2000:]}\n"
-                               f"dynamics_node: {node.output[-2000:]}\n"
-                               f"diagnostics: {_last_diagnostics(listener)}") from None
+                               f"dynamics_node: {driver.process.output[-2000:]}\n"
+                               f"diagnostics: {_last_diagnostics(driver.listener)}") from None
         assert replay.wait(timeout=20.0) == 0, replay.output
-        received = {name: list(listener.messages[topic]) for name, topic in topics.items()}
+        received = {name: list(driver.outputs(name)) for name in OUTPUTS}
+        topics = dict(driver.topics)
     finally:
-        listener.close()
-        for process in (replay, node):
-            if process is not None:
-                process.stop()
-    probes = sum(stamp_ns(m) == PROBE_NS for m in received["conditioning"])
+        driver.close()
+        if replay is not None:
+            replay.stop()
+    probes = driver.probe_answers()
     done = run_tool("ffm-analyze", _with_probes(tmp_path / "probed", probes), "-o",
                     tmp_path / "expected")
     assert done.returncode == 0, done.stderr

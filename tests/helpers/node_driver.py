@@ -62,23 +62,24 @@ class NodeDriver:
             raise
 
     def _handshake(self, timeout=30.0):
-        """Send the probe state until the node answers it.
+        """Send the probe state until the node answered it on all three outputs.
 
         Discovery is complete on the node's side only once a message gets through: the first
         samples of a new match can be lost. Probes (stamped ``probe_ns``) answered are the
         node's first ticks; a test comparing with a core replays ``probe_answers()`` of them
         first.
         """
+        def answered():
+            return all(self.outputs(name) for name in OUTPUTS)
         deadline = time.monotonic() + timeout
-        while not self.outputs("conditioning"):
+        while not answered():
             if time.monotonic() > deadline:
                 raise TimeoutError("the node never answered the probe state\n"
                                    + self.process.output[-3000:])
             self.base_pub.publish(odometry(PROBE_Q, PROBE_V, self.probe_ns))
             self.joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, self.probe_ns))
             try:
-                self.listener.spin_until(lambda: bool(self.outputs("conditioning")), 0.5,
-                                         "the probe's answer")
+                self.listener.spin_until(answered, 0.5, "the probe's answers")
             except TimeoutError:
                 pass
 
