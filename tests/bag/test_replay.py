@@ -8,8 +8,8 @@ before the first replayed message on both links:
   three outputs answer it (the handshake of ``helpers.node_driver.NodeDriver``); the answered
   probes are ticks of the node, so the offline analysis runs on the same probes followed by
   the fixture;
-- replayer -> node: ``ffm-replay --wait-for-subscribers 1`` starts once the node's
-  subscriptions are matched, then settles.
+- replayer -> node: ``ffm-replay --wait-for-subscribers 1 --settle 2`` starts once the node's
+  subscriptions are matched, then settles for 2 s.
 
 Then every output must arrive, equal to the analysis, with the same stamps.
 """
@@ -63,16 +63,24 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
     driver = NodeDriver()  # the node as its own process, past the probe handshake
     replay = None
     try:
-        replay = Process([script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1"])
+        # The node's side of the new match can trail the replayer's by more than the default
+        # 0.5 s settle on a loaded machine (the first samples were then lost): 2 s.
+        replay = Process([script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1",
+                          "--settle", "2"])
         joints = len(analyzed["inputs"]["/joint_states"])
+        probes = driver.probe_answers()
         try:
             for name in OUTPUTS:
+                # The probes' answers all came in during the replayer's 2 s settle.
                 driver.listener.spin_until(
-                    lambda n=name: sum(stamp_ns(m) != PROBE_NS
-                                       for m in driver.outputs(n)) >= joints,
-                    40.0, f"{joints} replayed outputs on {driver.topics[name]}")
+                    lambda n=name: len(driver.outputs(n)) >= joints + probes, 40.0,
+                    f"{joints} replayed outputs on {driver.topics[name]}")
         except TimeoutError as exc:
-            raise TimeoutError(f"{exc}\nffm-replay: {replay.output[-2000:]}\n"
+            got = {stamp_ns(m) for m in driver.outputs("conditioning")}
+            missing = [i for i, (_, m) in enumerate(analyzed["inputs"]["/joint_states"])
+                       if stamp_ns(m) not in got]
+            raise TimeoutError(f"{exc}\nunanswered joint states (bag order): {missing[:20]}"
+                               f"\nffm-replay: {replay.output[-2000:]}\n"
                                f"dynamics_node: {driver.process.output[-2000:]}\n"
                                f"diagnostics: {_last_diagnostics(driver.listener)}") from None
         assert replay.wait(timeout=20.0) == 0, replay.output
@@ -82,7 +90,7 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
         driver.close()
         if replay is not None:
             replay.stop()
-    probes = driver.probe_answers()
+    assert driver.probe_answers() == probes
     done = run_tool("ffm-analyze", _with_probes(tmp_path / "probed", probes), "-o",
                     tmp_path / "expected")
     assert done.returncode == 0, done.stderr

@@ -47,9 +47,9 @@ __all__ = ['DynamicsNode', 'main']
 # so that no tick is lost; only a longer one drops the oldest inputs.
 INPUT_QOS = QoSProfile(depth=50, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
-# Outputs: reliable, so recorders and controllers see every tick; depth 10 keeps a slow
-# subscriber from holding more than 10 ms of history at 1 kHz.
-OUTPUT_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE,
+# Outputs: reliable, so recorders and controllers see every tick; a depth of 100 lets a
+# subscriber (a Python recorder) stall for 100 ms at 1 kHz before a sample is dropped.
+OUTPUT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Log a rejected input at most this often [s]; every rejection is still counted.
 LOG_THROTTLE = 2.0
