@@ -19,7 +19,7 @@ from .core import (ROBOTS, SUGGESTED_THRESHOLDS, RobotConfigError, UnknownFrameE
 from .core import ParameterError as CoreParameterError
 
 __all__ = ['ParameterError', 'declare_robot_parameters', 'declare_dynamics_parameters',
-           'example_robot_name',
+           'declare_table', 'example_robot_name', 'parameter_value',
            'load_robot_from_parameters', 'read_dynamics_parameters', 'DynamicsParameters']
 
 TICK_MODES = ('joint_state', 'timer')
@@ -55,6 +55,7 @@ D = ParameterType.PARAMETER_DOUBLE
 I = ParameterType.PARAMETER_INTEGER  # noqa: E741 (the ROS type letter)
 SA = ParameterType.PARAMETER_STRING_ARRAY
 DA = ParameterType.PARAMETER_DOUBLE_ARRAY
+B = ParameterType.PARAMETER_BOOL
 
 ROBOT_PARAMETERS = (
     ('robot', 'panda', S,
@@ -102,7 +103,8 @@ DYNAMICS_PARAMETERS = (
 THRESHOLD_NAMES = ('sigma_c2', 'sigma_c3', 'lambda_j', 'hysteresis')
 
 
-def _declare(node, table, read_only):
+def declare_table(node, table, read_only):
+    """Declare ``(name, default, type, description, limits)`` rows; ``read_only(name)``."""
     for name, default, kind, description, limits in table:
         try:
             node.declare_parameter(name, default, _descriptor(
@@ -113,15 +115,16 @@ def _declare(node, table, read_only):
 
 def declare_robot_parameters(node):
     """Declare the robot's parameters (all read-only: they shape the model)."""
-    _declare(node, ROBOT_PARAMETERS, lambda name: True)
+    declare_table(node, ROBOT_PARAMETERS, lambda name: True)
 
 
 def declare_dynamics_parameters(node):
     """Declare the dynamics node's own parameters; the thresholds may change at run time."""
-    _declare(node, DYNAMICS_PARAMETERS, lambda name: name not in THRESHOLD_NAMES)
+    declare_table(node, DYNAMICS_PARAMETERS, lambda name: name not in THRESHOLD_NAMES)
 
 
-def _value(node, name):
+def parameter_value(node, name):
+    """The value of parameter ``name`` of ``node``, None when declared without a value."""
     try:
         return node.get_parameter(name).value
     except Exception:  # noqa: BLE001 - rclpy's ParameterUninitializedException
@@ -130,16 +133,16 @@ def _value(node, name):
 
 def example_robot_name(node):
     """The example-robot-data name the robot comes from, or None for a URDF source."""
-    if _value(node, 'robot_description') or _value(node, 'urdf_path'):
+    if parameter_value(node, 'robot_description') or parameter_value(node, 'urdf_path'):
         return None
-    return _value(node, 'robot')
+    return parameter_value(node, 'robot')
 
 
 def load_robot_from_parameters(node):
     """Load the robot the parameters describe; raise :class:`ParameterError`."""
-    description = _value(node, 'robot_description')
-    urdf_path = _value(node, 'urdf_path')
-    name = _value(node, 'robot')
+    description = parameter_value(node, 'robot_description')
+    urdf_path = parameter_value(node, 'urdf_path')
+    name = parameter_value(node, 'robot')
     source = {}
     if description:
         source = {'urdf_string': description}
@@ -150,27 +153,27 @@ def load_robot_from_parameters(node):
                              "urdf_path or robot_description")
     else:
         source = {'name': name}
-    locked = _value(node, 'locked_joints')
+    locked = parameter_value(node, 'locked_joints')
     if locked is not None:
         locked = tuple(j for j in locked if j)
-    base_mass = _value(node, 'base_mass')
+    base_mass = parameter_value(node, 'base_mass')
     base = {}
     if base_mass:
-        inertia = list(_value(node, 'base_inertia'))
+        inertia = list(parameter_value(node, 'base_inertia'))
         if len(inertia) == 9:
             inertia = [inertia[0:3], inertia[3:6], inertia[6:9]]
         elif len(inertia) != 3:
             raise ParameterError('base_inertia', inertia, '3 (diagonal) or 9 (3x3) numbers')
-        com = list(_value(node, 'base_com'))
+        com = list(parameter_value(node, 'base_com'))
         if len(com) != 3:
             raise ParameterError('base_com', com, '3 numbers [m]')
         base = {'base_mass': base_mass, 'base_com': com, 'base_inertia': inertia}
     try:
-        return load_robot(**source, ee_frame=_value(node, 'ee_frame') or None,
+        return load_robot(**source, ee_frame=parameter_value(node, 'ee_frame') or None,
                           locked_joints=locked, **base)
     except RobotConfigError as exc:
         name = _parameter_of(exc, source)
-        value = _value(node, name)
+        value = parameter_value(node, name)
         if name == 'robot_description':
             value = f'<{len(value)} characters of URDF>'
         elif isinstance(value, (list, tuple)):
@@ -214,7 +217,7 @@ class DynamicsParameters:
 
 def read_dynamics_parameters(node):
     """Read the node's own parameters; raise :class:`ParameterError` for a bad value."""
-    values = {name: _value(node, name) for name, *_ in DYNAMICS_PARAMETERS}
+    values = {name: parameter_value(node, name) for name, *_ in DYNAMICS_PARAMETERS}
     if values['tick_mode'] not in TICK_MODES:
         raise ParameterError('tick_mode', values['tick_mode'], f'one of {TICK_MODES}')
     for name in THRESHOLD_NAMES + ('tick_rate', 'stale_timeout', 'diagnostics_period'):

@@ -23,7 +23,6 @@ import threading
 import time
 
 import rclpy
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -33,7 +32,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
-from .params import declare_robot_parameters, example_robot_name, load_robot_from_parameters
+from .params import (B, D, DA, S, declare_robot_parameters, declare_table, example_robot_name,
+                     load_robot_from_parameters, parameter_value)
 from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
 from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
@@ -43,49 +43,30 @@ from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFA
 #: instead of catching up in a burst.
 MAX_LAG = 0.1
 
-_DOUBLE_ARRAY = ParameterType.PARAMETER_DOUBLE_ARRAY
-_STRING_ARRAY = ParameterType.PARAMETER_STRING_ARRAY
-
-
-def _range(low, high):
-    return [FloatingPointRange(from_value=float(low), to_value=float(high), step=0.0)]
-
-
-# name: (default, or the type of a parameter left unset; description; extra descriptor fields)
-PARAMETERS = {
-    'publish_rate': (500.0, 'joint_states and base_state rate [Hz]',
-                     {'floating_point_range': _range(1.0, 10000.0)}),
-    'real_time': (True, 'pace the simulation to the wall clock; false: as fast as possible',
-                  {}),
-    'publish_clock': (False, 'publish the simulated time on /clock', {}),
-    'duration': (0.0, 'simulated time after which the node exits [s]; 0: run until stopped',
-                 {'floating_point_range': _range(0.0, 1.0e9)}),
-    'world_frame': ('world', 'frame of the base pose (header.frame_id of base_state)', {}),
-    'timestep': (1e-3, 'physics time step [s]', {'floating_point_range': _range(1e-5, 1e-2)}),
-    'integrator': ('RK4', f'MuJoCo integrator: {", ".join(INTEGRATORS)}', {}),
-    'home': (Parameter.Type.DOUBLE_ARRAY,
-             "arm start configuration [rad or m]; unset: the robot's default", {}),
-    'target': (Parameter.Type.DOUBLE_ARRAY,
-               'far end of the joint-space line toward a singularity [rad or m]; unset: zeros',
-               {}),
-    'sigma_turn': (DEFAULT_SIGMA_TURN, 'sigma_G at which the arm turns back (below the '
-                   "dynamics node's sigma_c3 so all three tiers occur)",
-                   {'floating_point_range': _range(0.0, 1.0e3)}),
-    'period': (DEFAULT_PERIOD, 'duration of one pass home -> near-singular -> home [s]',
-               {'floating_point_range': _range(0.1, 1.0e6)}),
-    'kp': (DEFAULT_KP, 'tracker position gain [1/s^2]',
-           {'floating_point_range': _range(0.0, 1.0e6)}),
-    'kd': (DEFAULT_KD, 'tracker velocity gain [1/s]',
-           {'floating_point_range': _range(0.0, 1.0e4)}),
-}
-
-
-def _descriptor_type(default):
-    """ParameterType of a parameter left unset, else None (inferred from its default)."""
-    if not isinstance(default, Parameter.Type):
-        return None
-    return {Parameter.Type.STRING_ARRAY: _STRING_ARRAY,
-            Parameter.Type.DOUBLE_ARRAY: _DOUBLE_ARRAY}[default]
+# The simulator's own parameters (all read-only), rows as in :mod:`ffm_dynamics.params`:
+# (name, default or the type of a parameter left unset, type, description, limits).
+PARAMETERS = (
+    ('publish_rate', 500.0, D, 'joint_states and base_state rate [Hz]',
+     {'lo': 1.0, 'hi': 10000.0}),
+    ('real_time', True, B, 'pace the simulation to the wall clock; false: as fast as possible',
+     {}),
+    ('publish_clock', False, B, 'publish the simulated time on /clock', {}),
+    ('duration', 0.0, D, 'simulated time after which the node exits [s]; 0: run until stopped',
+     {'lo': 0.0, 'hi': 1.0e9}),
+    ('world_frame', 'world', S, 'frame of the base pose (header.frame_id of base_state)', {}),
+    ('timestep', 1e-3, D, 'physics time step [s]', {'lo': 1e-5, 'hi': 1e-2}),
+    ('integrator', 'RK4', S, f'MuJoCo integrator: {", ".join(INTEGRATORS)}', {}),
+    ('home', Parameter.Type.DOUBLE_ARRAY, DA,
+     "arm start configuration [rad or m]; unset: the robot's default", {}),
+    ('target', Parameter.Type.DOUBLE_ARRAY, DA,
+     'far end of the joint-space line toward a singularity [rad or m]; unset: zeros', {}),
+    ('sigma_turn', DEFAULT_SIGMA_TURN, D, 'sigma_G at which the arm turns back (below the '
+     "dynamics node's sigma_c3 so all three tiers occur)", {'lo': 0.0, 'hi': 1.0e3}),
+    ('period', DEFAULT_PERIOD, D, 'duration of one pass home -> near-singular -> home [s]',
+     {'lo': 0.1, 'hi': 1.0e6}),
+    ('kp', DEFAULT_KP, D, 'tracker position gain [1/s^2]', {'lo': 0.0, 'hi': 1.0e6}),
+    ('kd', DEFAULT_KD, D, 'tracker velocity gain [1/s]', {'lo': 0.0, 'hi': 1.0e4}),
+)
 
 
 class SimNode(Node):
@@ -99,13 +80,8 @@ class SimNode(Node):
         super().__init__('sim_node', **kwargs)
         declare_robot_parameters(self)
         self.robot = load_robot_from_parameters(self)
-        p = {}
-        for name, (default, text, extra) in PARAMETERS.items():
-            kind = _descriptor_type(default)
-            descriptor = ParameterDescriptor(description=text, read_only=True, **extra)
-            if kind is not None:
-                descriptor.type = kind
-            p[name] = self.declare_parameter(name, default, descriptor).value
+        declare_table(self, PARAMETERS, lambda name: True)
+        p = {name: parameter_value(self, name) for name, *_ in PARAMETERS}
         if p['integrator'] not in INTEGRATORS:
             raise ValueError(f"integrator={p['integrator']!r} is not one of {INTEGRATORS}")
         try:
