@@ -24,12 +24,14 @@ import numpy as np
 import rclpy
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from ffm_dynamics import stopping
 from ffm_dynamics.conversions import joint_state_msg, odometry_msg, stamp_from_ns, stamp_to_ns
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
+from ffm_dynamics.spin import spin_until_stopped
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ffm_dynamics.yaml'
@@ -71,7 +73,7 @@ def publish(rate, seconds, start_delay):
 
 def relay():
     """Baseline: answer every joint state with a Conditioning carrying its stamp, no math."""
-    rclpy.init()
+    stop = stopping.init()
     node = rclpy.create_node('ffm_dynamics')
     pub = node.create_publisher(Conditioning, '~/conditioning', OUTPUT_QOS)
     out = Conditioning()
@@ -82,9 +84,7 @@ def relay():
     node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS)
     node.create_subscription(Odometry, 'base_state', lambda msg: None, INPUT_QOS)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_stopped(node, stop)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -4,7 +4,8 @@ Run as ``python -m helpers.publish_samples`` from tests/.
 """
 
 import rclpy
-from rclpy.executors import ExternalShutdownException
+from ffm_dynamics import stopping
+from ffm_dynamics.spin import spin_until_stopped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
 from helpers.samples import SAMPLES
@@ -14,7 +15,7 @@ LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
 
 
 def main():
-    rclpy.init()
+    stop = stopping.init()
     node = rclpy.create_node("ffm_sample_publisher")
     publishers = [(node.create_publisher(make().__class__, topic, LATCHED), make)
                   for topic, make in SAMPLES.items()]
@@ -26,9 +27,7 @@ def main():
     publish()
     node.create_timer(0.2, publish)
     try:
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        spin_until_stopped(node, stop)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

@@ -21,9 +21,10 @@ import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
+from . import stopping
 from .core import Tier
 from .conversions import stamp_to_ns
 from .plots import save_plots
@@ -170,15 +171,17 @@ class Demo:
         self.args = args
         self.children = []
         self.monitor = None
+        self.interrupted = False
 
     def run(self):
-        """Start both nodes and watch them for ``--seconds`` (KeyboardInterrupt ends early)."""
+        """Start both nodes and watch them for ``--seconds``; Ctrl-C or SIGTERM ends early."""
+        # Every signal only asks: the nodes, in sessions of their own, are always stopped.
+        stop = stopping.init(repeat_ends_process=False)
         params = str(self.args.params_file or Path(
             get_package_share_directory('ffm_dynamics')) / 'config' / 'ffm_dynamics.yaml')
         common = ['--ros-args', '--params-file', params]
         self.children.append(Child('sim_node', [_script('sim_node'), *common]))
         self.children.append(Child('dynamics_node', [_script('dynamics_node'), *common]))
-        rclpy.init()
         node = rclpy.create_node('ffm_demo_monitor')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -188,6 +191,9 @@ class Demo:
         next_draw = start
         try:
             while (elapsed := time.monotonic() - start) < self.args.seconds:
+                if stop.requested:
+                    self.interrupted = True
+                    break
                 for child in self.children:
                     if child.popen.poll() is not None:
                         raise RuntimeError(f'{child.name} ended early:\n{child.stop()}')
@@ -204,22 +210,19 @@ class Demo:
             child.stop()
 
 
-def _raise_interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
 def main(argv=None):
     """Run the demo; see the module docstring."""
     demo = Demo(_parse(argv))
-    signal.signal(signal.SIGTERM, _raise_interrupt)
     try:
         demo.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        print('\ninterrupted: stopping the nodes', flush=True)
+    except KeyboardInterrupt:
+        demo.interrupted = True
     except RuntimeError as exc:
         print(f'\nffm-demo: {exc}', file=sys.stderr)
         return 1
     finally:
+        if demo.interrupted:
+            print('\ninterrupted: stopping the nodes', flush=True)
         demo.stop()
     monitor = demo.monitor
     if monitor is None or not monitor.conditioning:

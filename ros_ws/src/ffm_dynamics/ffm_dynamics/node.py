@@ -23,7 +23,6 @@ import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
@@ -34,7 +33,8 @@ from .core import DynamicsCore, InvalidStateError
 from .core import ParameterError as CoreParameterError
 from .health import Health
 from .pairing import InputPairing
-from .spin import spin_with_fast_inputs
+from . import stopping
+from .spin import spin_until_stopped, spin_with_fast_inputs
 from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
                      declare_robot_parameters, load_robot_from_parameters,
                      read_dynamics_parameters, threshold_error)
@@ -181,7 +181,7 @@ class DynamicsNode(Node):
 
 def main(args=None):
     """``ros2 run ffm_dynamics dynamics_node``: exit 2 with one line for a bad parameter."""
-    rclpy.init(args=args)
+    stop = stopping.init(args=args)
     try:
         node = DynamicsNode()
     except ParameterError as exc:
@@ -193,11 +193,9 @@ def main(args=None):
     gc.freeze()
     try:
         if node.params.tick_mode == 'joint_state':
-            spin_with_fast_inputs(node, node.inputs)
+            spin_with_fast_inputs(node, node.inputs, stop)
         else:
-            rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+            spin_until_stopped(node, stop)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

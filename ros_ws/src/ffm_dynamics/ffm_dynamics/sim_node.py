@@ -31,6 +31,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from . import stopping
 from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
 from .params import (B, D, DA, S, declare_robot_parameters, declare_table, example_robot_name,
                      load_robot_from_parameters, parameter_value)
@@ -126,13 +127,13 @@ class SimNode(Node):
             self.clock_pub.publish(Clock(clock=stamp))
         self.published += 1
 
-    def run(self):
-        """Step and publish until shut down (or ``duration`` of simulated time has passed)."""
+    def run(self, stop):
+        """Step and publish until ``stop`` is set (or ``duration`` of simulated time passed)."""
         self.publish()
         anchor = time.monotonic()
         anchored_at = 0
         lagged = 0
-        while rclpy.ok():
+        while rclpy.ok() and not stop.requested:
             if self.duration > 0.0 and self.sim.time >= self.duration - 0.5 * self.period:
                 return
             self.sim.step(self.steps_per_publish)
@@ -161,7 +162,7 @@ def _serve(executor):
 
 def main(args=None):
     """Console script ``sim_node``: returns 0 on a clean stop, 1 on a bad parameter."""
-    rclpy.init(args=args)
+    stop = stopping.init(args=args)
     node = None
     executor = SingleThreadedExecutor()
     spinner = threading.Thread(target=_serve, args=(executor,), name='sim_node_services')
@@ -169,9 +170,7 @@ def main(args=None):
         node = SimNode()
         executor.add_node(node)
         spinner.start()
-        node.run()
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        node.run(stop)
     except ValueError as exc:
         print(f'sim_node: {exc}', file=sys.stderr)
         return 1

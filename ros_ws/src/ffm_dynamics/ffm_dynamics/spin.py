@@ -6,7 +6,9 @@ most of a core. :func:`spin_with_fast_inputs` waits on the given subscriptions a
 takes every message there is, one per subscription per round in the order given, and calls
 their callbacks directly; everything else of the node (parameter services, timers) is served by a
 ``SingleThreadedExecutor`` at most every ``SERVICE_PERIOD``, on the same thread, so no
-callback ever runs concurrently with another.
+callback ever runs concurrently with another. Both loops here end when the
+:class:`~ffm_dynamics.stopping.StopRequest` given is set (or the context shuts down), within a
+``SERVICE_PERIOD``.
 
 It uses rclpy's wait-set binding (``rclpy.impl.implementation_singleton``), the one the
 executors themselves use, as shipped with ROS 2 Jazzy's rclpy 7.x.
@@ -18,15 +20,26 @@ from contextlib import ExitStack
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ['SERVICE_PERIOD', 'spin_with_fast_inputs']
+__all__ = ['SERVICE_PERIOD', 'spin_until_stopped', 'spin_with_fast_inputs']
 
 #: Longest wait between two services of the node's other entities [s]: parameter requests and
 #: timers (diagnostics at 1 Hz) are answered within it.
 SERVICE_PERIOD = 0.01
 
 
-def spin_with_fast_inputs(node, subscriptions):
-    """Serve ``node`` until its context shuts down; ``subscriptions`` by the lean loop."""
+def spin_until_stopped(node, stop):
+    """Serve ``node`` with a ``SingleThreadedExecutor`` until ``stop`` or a context shutdown."""
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    try:
+        while node.context.ok() and not stop.requested:
+            executor.spin_once(timeout_sec=SERVICE_PERIOD)
+    finally:
+        executor.shutdown()
+
+
+def spin_with_fast_inputs(node, subscriptions, stop):
+    """Serve ``node`` until ``stop`` or a context shutdown; ``subscriptions`` by the lean loop."""
     context = node.context
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
@@ -38,7 +51,7 @@ def spin_with_fast_inputs(node, subscriptions):
             handles.enter_context(context.handle)
             for sub in subscriptions:
                 handles.enter_context(sub.handle)
-            while context.ok():
+            while context.ok() and not stop.requested:
                 _serve_ready(wait_set, subscriptions, timeout_ns)
                 now = time.monotonic()
                 if now >= next_service:

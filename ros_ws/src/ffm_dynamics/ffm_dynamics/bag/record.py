@@ -13,15 +13,14 @@ is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 1 wi
 
 import argparse
 import os
-import signal
 import sys
 import time
 
 import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
+from .. import stopping
 from .bagio import STORAGES, add_topic, message_class, open_writer, run_cli
 
 __all__ = ['Recorder', 'main', 'recording_qos']
@@ -92,19 +91,10 @@ def _parser():
     return parser
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt
-
-
-def _record(executor, recorder, duration):
+def _record(executor, recorder, duration, stop):
     deadline = time.monotonic() + duration if duration > 0.0 else None
-    try:
-        while deadline is None or time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.1)
-    except KeyboardInterrupt:
-        pass
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    while not stop.requested and (deadline is None or time.monotonic() < deadline):
+        executor.spin_once(timeout_sec=0.1)
     for _ in range(DRAIN_SPINS):
         before = sum(recorder.counts.values())
         executor.spin_once(timeout_sec=0.02)
@@ -116,15 +106,14 @@ def _run(argv):
     args = _parser().parse_args(argv)
     topics = [t if t.startswith('/') else f'/{t}' for t in args.topics]
     writer = open_writer(args.output, args.storage)
-    for signum in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(signum, _interrupt)
-    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+    # Further signals are ignored too: what was received is always written and the bag closed.
+    stop = stopping.init(repeat_ends_process=False)
     node = rclpy.create_node(f'ffm_record_{os.getpid()}')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
     try:
         recorder = Recorder(node, writer, topics)
-        _record(executor, recorder, args.duration)
+        _record(executor, recorder, args.duration, stop)
     finally:
         executor.shutdown()
         node.destroy_node()

@@ -10,7 +10,8 @@ and best-effort subscribers match. ``--wait-for-subscribers N`` holds the start 
 publisher has ``N`` matched subscriptions, then ``--settle`` seconds more, so that the far end
 of a fresh DDS match is ready too before the first message (its first samples could be lost
 otherwise); no subscriber in ``--wait-timeout`` seconds is an error. ``--loop`` starts over at
-the end until interrupted. Exit 0 when done or interrupted, 1 with one line for a bad bag.
+the end until interrupted (Ctrl-C or SIGTERM). Exit 0 when done or interrupted, 1 with one
+line for a bad bag.
 """
 
 import argparse
@@ -21,8 +22,8 @@ import time
 import rclpy
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
 
+from .. import stopping
 from .bagio import BagError, message_class, messages, open_bag, run_cli
 
 __all__ = ['main']
@@ -66,18 +67,19 @@ def _select(reader, topics):
     return connections
 
 
-def _wait_for_subscribers(publishers, count, timeout):
+def _wait_for_subscribers(publishers, count, timeout, stop):
     deadline = time.monotonic() + timeout
     for topic, pub in publishers.items():
         while pub.get_subscription_count() < count:
             if time.monotonic() > deadline:
                 raise BagError(f'timed out after {timeout} s waiting for {count} '
                                f'subscriber(s) on {topic} (have {pub.get_subscription_count()})')
-            time.sleep(POLL)
+            if stop.sleep(POLL):
+                return
 
 
-def _play(reader, connections, publishers, rate):
-    """Publish one pass of the bag; return the number of messages published."""
+def _play(reader, connections, publishers, rate, stop):
+    """Publish one pass of the bag, or until ``stop``; return the number of messages published."""
     start = time.monotonic()
     first = None
     count = 0
@@ -85,8 +87,8 @@ def _play(reader, connections, publishers, rate):
         if first is None:
             first = log_ns
         delay = start + (log_ns - first) * 1e-9 / rate - time.monotonic()
-        if delay > 0.0:
-            time.sleep(delay)
+        if stop.sleep(max(delay, 0.0)):
+            break
         publishers[conn.topic].publish(bytes(raw))
         count += 1
     return count
@@ -101,24 +103,24 @@ def _run(argv):
         types = {}
         for conn in connections:
             types.setdefault(conn.topic, message_class(conn.msgtype))
-        rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
+        stop = stopping.init()
         node = rclpy.create_node(f'ffm_replay_{os.getpid()}')
         try:
             publishers = {topic: node.create_publisher(cls, topic, REPLAY_QOS)
                           for topic, cls in types.items()}
             if args.wait_for_subscribers > 0:
                 _wait_for_subscribers(publishers, args.wait_for_subscribers,
-                                      args.wait_timeout)
-                time.sleep(args.settle)
+                                      args.wait_timeout, stop)
+                stop.sleep(args.settle)
             total = 0
-            while True:
-                total += _play(reader, connections, publishers, args.rate)
+            while not stop.requested:
+                total += _play(reader, connections, publishers, args.rate, stop)
                 if not args.loop:
                     break
+            if stop.requested:
+                return 0
             for pub in publishers.values():
                 pub.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT))
-        except KeyboardInterrupt:
-            return 0
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
