@@ -8,6 +8,10 @@ stamped with its publish time), the node under test, and this one, which receive
 receipt time minus stamp (one host, one clock). The
 baseline is a relay that answers each joint state with an empty Conditioning and does no
 math: the ratios below say what the dynamics cost on top of rclpy and DDS on this machine.
+
+Both servers run twice: with normal scheduling, then with their threads under SCHED_FIFO at
+``--priority`` (the node's ``thread_priority`` parameter; the relay the same way), where
+this machine allows it. The load and the receiver keep normal scheduling throughout.
 Writes bench/results/node.json.
 """
 
@@ -31,6 +35,7 @@ from sensor_msgs.msg import JointState
 from ffm_dynamics import stopping
 from ffm_dynamics.conversions import joint_state_msg, odometry_msg, stamp_from_ns, stamp_to_ns
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
+from ffm_dynamics.realtime import set_fifo_priority
 from ffm_dynamics.spin import spin_until_stopped
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
@@ -71,7 +76,7 @@ def publish(rate, seconds, start_delay):
     rclpy.try_shutdown()
 
 
-def relay():
+def relay(priority):
     """Baseline: answer every joint state with a Conditioning carrying its stamp, no math."""
     stop = stopping.init()
     node = rclpy.create_node('ffm_dynamics')
@@ -83,6 +88,8 @@ def relay():
         pub.publish(out)
     node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS)
     node.create_subscription(Odometry, 'base_state', lambda msg: None, INPUT_QOS)
+    if priority and (refused := set_fifo_priority(priority)):
+        sys.exit(f'relay: {refused}')
     try:
         spin_until_stopped(node, stop)
     finally:
@@ -168,39 +175,66 @@ def _receive(context, server, rate, seconds, full_output, start_load):
     return load, latencies
 
 
+def _fifo_refusal(priority):
+    """None when this machine lets a process use SCHED_FIFO at ``priority``, else why not."""
+    probe = subprocess.run([sys.executable, '-c', 'import sys; from ffm_dynamics.realtime '
+                            f'import set_fifo_priority as s; r = s({priority}); '
+                            'sys.exit(r) if r else None'], capture_output=True, text=True)
+    return probe.stderr.strip() if probe.returncode else None
+
+
+def _table(title, rows, rate):
+    relay, node = rows
+    print(f'\n{title}')
+    print(f'{"":14}{"sent":>7}{"outputs":>9}{"skipped":>9}{"rate Hz":>9}{"p50 ms":>9}'
+          f'{"p99 ms":>9}')
+    for name, r in (('relay (base)', relay), ('dynamics', node)):
+        print(f'{name:14}{r["sent"]:7d}{r["received"]:9d}{r["skipped"]:9d}'
+              f'{r["output_rate_hz"]:9.1f}{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}')
+    print(f'ratio dynamics / relay: p50 {node["p50_ms"] / relay["p50_ms"]:.2f}x, '
+          f'p99 {node["p99_ms"] / relay["p99_ms"]:.2f}x')
+    print(f'target: {rate:g} Hz sustained, no tick skipped, p99 under 2 ms: '
+          f'{"met" if node["skipped"] == 0 and node["p99_ms"] < 2.0 else "NOT met"}')
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rate', type=float, default=1000.0, help='input rate [Hz]')
     parser.add_argument('--seconds', type=float, default=10.0, help='load duration [s]')
+    parser.add_argument('--priority', type=int, default=50,
+                        help='SCHED_FIFO priority of the second run (1-99); 0 = no such run')
     parser.add_argument('--all-outputs', action='store_true',
                         help='also receive ~/self_motion and ~/reduced_dynamics (the receiver '
                         'then competes for the two cores too)')
     args = parser.parse_args()
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
-    script = Path(__file__).resolve()
-    baseline = measure([str(script), 'relay'], args.rate, args.seconds, full_output=False)
-    node = measure(['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)],
-                   args.rate, args.seconds, full_output=args.all_outputs)
-    print(f'\nnode benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
+    script = str(Path(__file__).resolve())
+    node_args = ['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)]
+    runs = {'normal': ([script, 'relay', '0'], node_args)}
+    refusal = _fifo_refusal(args.priority) if args.priority else 'not asked for'
+    if refusal is None:
+        runs[f'sched_fifo_{args.priority}'] = (
+            [script, 'relay', str(args.priority)],
+            [*node_args, '-p', f'thread_priority:={args.priority}'])
+    results = {'rate_hz': args.rate, 'seconds': args.seconds}
+    print(f'node benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
           'from another process')
-    print(f'{"":14}{"sent":>7}{"outputs":>9}{"skipped":>9}{"rate Hz":>9}{"p50 ms":>9}'
-          f'{"p99 ms":>9}')
-    for name, r in (('relay (base)', baseline), ('dynamics', node)):
-        print(f'{name:14}{r["sent"]:7d}{r["received"]:9d}{r["skipped"]:9d}'
-              f'{r["output_rate_hz"]:9.1f}{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}')
-    print(f'ratio dynamics / relay: p50 {node["p50_ms"] / baseline["p50_ms"]:.2f}x, '
-          f'p99 {node["p99_ms"] / baseline["p99_ms"]:.2f}x')
-    print(f'target: {args.rate:g} Hz sustained, no tick skipped, p99 under 2 ms: '
-          f'{"met" if node["skipped"] == 0 and node["p99_ms"] < 2.0 else "NOT met"}')
+    for name, (relay_args, server_args) in runs.items():
+        rows = (measure(relay_args, args.rate, args.seconds, full_output=False),
+                measure(server_args, args.rate, args.seconds, full_output=args.all_outputs))
+        results[name] = dict(zip(('relay', 'dynamics'), rows))
+        _table(f'{name.replace("_", " ")} scheduling of relay and node (load and receiver: '
+               'normal)', rows, args.rate)
+    if refusal is not None:
+        print(f'\nno SCHED_FIFO run: {refusal}')
     RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps({'rate_hz': args.rate, 'seconds': args.seconds,
-                                   'relay': baseline, 'dynamics': node}, indent=2) + '\n')
+    RESULTS.write_text(json.dumps(results, indent=2) + '\n')
 
 
 if __name__ == '__main__':
     if len(sys.argv) > 1 and sys.argv[1] == 'publish':
         publish(float(sys.argv[2]), float(sys.argv[3]), start_delay=1.0)
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
-        relay()
+        relay(int(sys.argv[2]))
     else:
         main()

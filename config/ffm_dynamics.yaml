@@ -27,3 +27,6 @@
     reduced_dynamics_decimation: 1   # publish ~/reduced_dynamics every N-th tick
     diagnostics_period: 1.0   # [s]
     world_frame: world        # frame of v_c when the base state's frame_id is empty
+    # SCHED_FIFO priority (1-99) of all the node's threads, for a low latency tail on a loaded
+    # machine; needs CAP_SYS_NICE or an rtprio limit, else a warning. 0 = normal scheduling.
+    thread_priority: 0

@@ -6,6 +6,7 @@ import numpy as np
 import pinocchio as pin
 import pytest
 from diagnostic_msgs.msg import DiagnosticStatus
+from rclpy.serialization import serialize_message
 
 from ffm_dynamics.core import load_robot
 
@@ -125,6 +126,24 @@ def test_bad_base_state_is_rejected_and_the_good_one_kept(driver, case):
     driver.listener.spin_until(lambda: _rejected_count(driver, reason) > before, 10.0,
                                f"rejected.{reason} to grow")
     # The last good base state is still in force: a joint state close to it is served.
+    out = _good_tick(driver)
+    assert math.isfinite(out["conditioning"].sigma_g)
+
+
+@pytest.mark.parametrize("what", ["joint_state", "base_state"])
+def test_undecodable_bytes_are_rejected_and_the_next_good_message_served(driver, what):
+    """A third of a message's CDR, published raw: DDS delivers it, the node must refuse it."""
+    reason = f"{what}_malformed"
+    _good_tick(driver)
+    before = _rejected_count(driver, reason)
+    if what == "joint_state":
+        raw = serialize_message(_joint_msg())
+        _no_output_for(driver, raw[:len(raw) // 3])
+    else:
+        raw = serialize_message(_odom())
+        driver.base_pub.publish(raw[:len(raw) // 3])
+    driver.listener.spin_until(lambda: _rejected_count(driver, reason) > before, 10.0,
+                               f"rejected.{reason} to grow")
     out = _good_tick(driver)
     assert math.isfinite(out["conditioning"].sigma_g)
 

@@ -1,5 +1,8 @@
 """Bad parameters stop start-up with one line naming them; run-time changes are validated."""
 
+import os
+import subprocess
+import sys
 import time
 
 import pytest
@@ -23,6 +26,7 @@ BAD = [
     (["-p", "base_inertia:=[1.0, 2.0]"], "'base_inertia'", "3 (diagonal)"),
     (["-p", "sigma_c2:=1"], "'sigma_c2'", "DOUBLE"),
     (["-p", "stale_timeout:=0.0"], "'stale_timeout'", "out of range"),
+    (["-p", "thread_priority:=120"], "'thread_priority'", "out of range"),
 ]
 
 
@@ -80,3 +84,29 @@ def test_timer_mode_ticks_at_its_rate_on_the_latest_joint_state():
         driver.listener.spin_until(lambda: repeats() >= 5, 20.0, "5 timer ticks")
     finally:
         driver.close()
+
+
+def _may_use_sched_fifo() -> bool:
+    """Whether a process started from here may use SCHED_FIFO (root, CAP_SYS_NICE, rtprio)."""
+    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
+                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
+    return probe.returncode == 0
+
+
+def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
+    driver = NodeDriver("-p", "thread_priority:=7", "-p", "diagnostics_period:=0.2")
+    try:
+        status = driver.diagnostics_after(0)
+        scheduling = {kv.key: kv.value for kv in status.values}["scheduling"]
+        pid = driver.process.popen.pid
+        threads = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+        policies = {os.sched_getscheduler(t) for t in threads}
+        priorities = {os.sched_getparam(t).sched_priority for t in threads}
+    finally:
+        driver.close()
+    if _may_use_sched_fifo():
+        assert scheduling == "SCHED_FIFO 7"
+        assert policies == {os.SCHED_FIFO} and priorities == {7}, (policies, priorities)
+    else:
+        assert scheduling.startswith("normal (thread_priority 7: SCHED_FIFO 7 refused")
+        assert policies == {os.SCHED_OTHER}

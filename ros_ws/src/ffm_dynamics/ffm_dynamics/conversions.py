@@ -5,12 +5,18 @@ base in the world frame (``header.frame_id``) and whose twist is in the base fra
 (``child_frame_id``), which is Pinocchio's free-flyer velocity. Generalized vectors are
 ordered ``[base linear (3), base angular (3), arm joints (n)]``.
 
+Inputs are read into :class:`JointStateInput` and :class:`BaseStateInput`, from message
+objects (``*_from_msg``) or straight from the CDR bytes a subscription takes (``*_from_cdr``):
+building the Python message objects costs more than the rest of the input path at 1 kHz.
+
 Large arrays are assigned whole (``array.array`` from the NumPy buffer), never element by
 element: the generated message setters accept an ``array.array('d')`` without a per-element
 check, which is what keeps a 1 kHz node cheap.
 """
 
+import struct
 from array import array
+from dataclasses import dataclass
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -19,9 +25,10 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 __all__ = [
-    'InputError', 'JointStateReader', 'base_state_arrays', 'fill_conditioning',
-    'fill_reduced_dynamics', 'fill_self_motion', 'joint_state_msg', 'new_outputs',
-    'odometry_msg', 'stamp_from_ns', 'stamp_to_ns',
+    'BaseStateInput', 'InputError', 'JointStateInput', 'JointStateReader',
+    'base_state_from_cdr', 'base_state_from_msg', 'fill_conditioning', 'fill_reduced_dynamics',
+    'fill_self_motion', 'joint_state_from_cdr', 'joint_state_from_msg', 'joint_state_msg',
+    'new_outputs', 'odometry_msg', 'stamp_from_ns', 'stamp_to_ns',
 ]
 
 
@@ -48,8 +55,145 @@ def _doubles(values) -> array:
     return array('d', np.ascontiguousarray(values, dtype=np.float64).tobytes())
 
 
+@dataclass(frozen=True, slots=True)
+class JointStateInput:
+    """What the node uses of a ``sensor_msgs/JointState``: names and float64 arrays."""
+
+    stamp_ns: int
+    """``header.stamp`` [ns]."""
+    name: tuple
+    position: np.ndarray
+    """[rad or m], one per name (unchecked here: :class:`JointStateReader` checks)."""
+    velocity: np.ndarray
+    """[rad/s or m/s]."""
+
+
+@dataclass(frozen=True, slots=True)
+class BaseStateInput:
+    """What the node uses of a ``nav_msgs/Odometry`` base state."""
+
+    stamp_ns: int
+    """``header.stamp`` [ns]."""
+    frame_id: str
+    """The world frame the pose is in."""
+    position: np.ndarray
+    """(3,) base origin in ``frame_id`` [m]."""
+    quaternion: np.ndarray
+    """(4,) base orientation in ``frame_id``, x y z w."""
+    twist: np.ndarray
+    """(6,) ``[linear; angular]`` in the base frame (``child_frame_id``) [m/s, rad/s]."""
+
+
+def joint_state_from_msg(msg: JointState) -> JointStateInput:
+    """A ``sensor_msgs/JointState`` object (rclpy's, or a bag reader's with the same fields)."""
+    return JointStateInput(stamp_to_ns(msg.header.stamp), tuple(msg.name),
+                           np.asarray(msg.position, dtype=np.float64),
+                           np.asarray(msg.velocity, dtype=np.float64))
+
+
+def base_state_from_msg(msg: Odometry) -> BaseStateInput:
+    """A ``nav_msgs/Odometry`` object: pose in ``header.frame_id``, twist in the base frame."""
+    pose = msg.pose.pose
+    p, o = pose.position, pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    return BaseStateInput(stamp_to_ns(msg.header.stamp), msg.header.frame_id,
+                          np.array((p.x, p.y, p.z)), np.array((o.x, o.y, o.z, o.w)),
+                          np.array((lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)))
+
+
+# CDR (OMG XCDR version 1, what the ROS 2 middlewares put on the wire and rosbag2 stores):
+# a 4-byte encapsulation header, then the fields in order, each aligned to its own size
+# (at most 8) counted from the end of the header; a string is a uint32 length counting its
+# NUL, then the bytes; a sequence is a uint32 count, then the elements (an empty one has no
+# padding). Odometry's tail is 85 doubles in one run: pose (7), its covariance (36), twist
+# (6), its covariance (36).
+_ENDIAN = {b'\x00\x01': '<', b'\x00\x00': '>'}
+_ODOMETRY_DOUBLES = 7 + 36 + 6 + 36
+
+
+class _CdrReader:
+    """Reads XCDR1 fields one after the other; raises ``ValueError`` past the end."""
+
+    __slots__ = ('buf', 'pos', 'u32', 'stamp', 'f8')
+
+    def __init__(self, raw: bytes):
+        endian = _ENDIAN.get(bytes(raw[0:2]))
+        if endian is None:
+            raise ValueError(f'CDR encapsulation {bytes(raw[0:2]).hex()} is not XCDR1 '
+                             '(00 01 little endian, 00 00 big endian)')
+        self.buf = raw
+        self.pos = 4
+        self.u32 = struct.Struct(endian + 'I')
+        self.stamp = struct.Struct(endian + 'iI')
+        self.f8 = np.dtype(endian + 'f8')
+
+    def align(self, size):
+        self.pos += -(self.pos - 4) % size
+
+    def header_stamp_ns(self) -> int:
+        self.align(4)
+        sec, nanosec = self.stamp.unpack_from(self.buf, self.pos)
+        self.pos += 8
+        return sec * 1_000_000_000 + nanosec
+
+    def count(self) -> int:
+        self.align(4)
+        (n,) = self.u32.unpack_from(self.buf, self.pos)
+        self.pos += 4
+        if n > len(self.buf) - self.pos:
+            raise ValueError(f'a length of {n} runs past the end of {len(self.buf)} bytes')
+        return n
+
+    def string(self) -> str:
+        n = self.count()
+        start = self.pos
+        self.pos += n
+        return str(self.buf[start:start + max(n - 1, 0)], 'utf-8')
+
+    def doubles(self, n) -> np.ndarray:
+        if n == 0:
+            return np.empty(0)
+        self.align(8)
+        values = np.frombuffer(self.buf, self.f8, n, self.pos)
+        self.pos += 8 * n
+        return values.astype(np.float64, copy=False)
+
+
+def _malformed(what, raw, exc) -> InputError:
+    return InputError(f'{what}_malformed', f'{what} CDR ({len(raw)} bytes) does not decode: '
+                      f'{exc}')
+
+
+def joint_state_from_cdr(raw: bytes) -> JointStateInput:
+    """A ``sensor_msgs/JointState`` from its CDR bytes; :class:`InputError` if they are bad."""
+    try:
+        r = _CdrReader(raw)
+        stamp_ns = r.header_stamp_ns()
+        r.string()  # header.frame_id
+        name = tuple(r.string() for _ in range(r.count()))
+        position = r.doubles(r.count())
+        velocity = r.doubles(r.count())
+        r.doubles(r.count())  # effort: its length is part of a well-formed message
+    except (ValueError, struct.error, UnicodeDecodeError) as exc:
+        raise _malformed('joint_state', raw, exc) from None
+    return JointStateInput(stamp_ns, name, position, velocity)
+
+
+def base_state_from_cdr(raw: bytes) -> BaseStateInput:
+    """A ``nav_msgs/Odometry`` from its CDR bytes; :class:`InputError` if they are bad."""
+    try:
+        r = _CdrReader(raw)
+        stamp_ns = r.header_stamp_ns()
+        frame_id = r.string()
+        r.string()  # child_frame_id: the base frame, which the robot model names
+        values = r.doubles(_ODOMETRY_DOUBLES)
+    except (ValueError, struct.error, UnicodeDecodeError) as exc:
+        raise _malformed('base_state', raw, exc) from None
+    return BaseStateInput(stamp_ns, frame_id, values[0:3], values[3:7], values[43:49])
+
+
 class JointStateReader:
-    """Pick the arm's joints out of ``sensor_msgs/JointState`` messages by name.
+    """Pick the arm's joints out of joint states by name.
 
     Joints may come in any order and extra joints are ignored; the index map is cached for
     the last name list seen, so a publisher that keeps its order costs one comparison.
@@ -72,47 +216,23 @@ class JointStateReader:
             if len(lookup) != len(names):
                 raise InputError('joint_state_shape', f'joint_states repeats a name: {names}')
             self._index = np.fromiter((lookup[n] for n in self.joint_names), dtype=np.intp)
-            self._names = list(names)
+            self._names = names
         return self._index
 
-    def read(self, msg: JointState):
+    def read(self, joints: JointStateInput):
         """Return ``(positions, velocities)`` of the arm joints [rad, rad/s] in model order.
 
         Raises :class:`InputError` for missing joints or arrays whose lengths do not match
         ``name``; NaN and infinities are left to the core's state validation.
         """
-        names = msg.name
-        count = len(names)
-        if len(msg.position) != count or len(msg.velocity) != count:
+        count = len(joints.name)
+        if len(joints.position) != count or len(joints.velocity) != count:
             raise InputError(
                 'joint_state_shape',
-                f'joint_states has {count} names, {len(msg.position)} positions and '
-                f'{len(msg.velocity)} velocities; position and velocity must match name')
-        index = self._index_for(names)
-        positions = np.frombuffer(_as_buffer(msg.position), dtype=np.float64)[index]
-        velocities = np.frombuffer(_as_buffer(msg.velocity), dtype=np.float64)[index]
-        return positions, velocities
-
-
-def _as_buffer(values):
-    """A message's float64 sequence as something ``np.frombuffer`` reads without a copy."""
-    return values if isinstance(values, array) else array('d', values)
-
-
-def base_state_arrays(msg: Odometry):
-    """Return ``(position (3) [m], quaternion xyzw (4), twist (6) [m/s, rad/s])``.
-
-    Position and orientation: the base in ``header.frame_id`` (the world). Twist:
-    ``[linear; angular]`` in ``child_frame_id`` (the base frame).
-    """
-    pose = msg.pose.pose
-    lin = msg.twist.twist.linear
-    ang = msg.twist.twist.angular
-    position = np.array((pose.position.x, pose.position.y, pose.position.z))
-    o = pose.orientation
-    quaternion = np.array((o.x, o.y, o.z, o.w))
-    twist = np.array((lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
-    return position, quaternion, twist
+                f'joint_states has {count} names, {len(joints.position)} positions and '
+                f'{len(joints.velocity)} velocities; position and velocity must match name')
+        index = self._index_for(joints.name)
+        return joints.position[index], joints.velocity[index]
 
 
 def joint_state_msg(names, positions, velocities, efforts, stamp) -> JointState:

@@ -25,6 +25,8 @@ class Health:
         self.last_tier = None
         self.last_sigma_g = float('nan')
         self.last_reject = ''
+        #: How the process is scheduled, set by the node's main (``thread_priority``).
+        self.scheduling = 'normal'
         self._window = Counter()
         self._window_start_ns = start_ns
 
@@ -64,6 +66,7 @@ class Health:
             ('tick_rate_hz', f'{rate("ticks"):.1f}'),
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
+            ('scheduling', self.scheduling),
         ]
         values += [(f'rejected.{reason}', str(count))
                    for reason, count in sorted(self.rejected.items())]

@@ -27,13 +27,15 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
 
-from .conversions import (InputError, fill_conditioning, fill_reduced_dynamics,
-                          fill_self_motion, new_outputs, stamp_to_ns)
+from .conversions import (InputError, base_state_from_cdr, fill_conditioning,
+                          fill_reduced_dynamics, fill_self_motion, joint_state_from_cdr,
+                          new_outputs, stamp_from_ns)
 from .core import DynamicsCore, InvalidStateError
 from .core import ParameterError as CoreParameterError
 from .health import Health
 from .pairing import InputPairing
 from . import stopping
+from .realtime import set_fifo_priority
 from .spin import spin_until_stopped, spin_with_fast_inputs
 from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
                      declare_robot_parameters, load_robot_from_parameters,
@@ -90,10 +92,12 @@ class DynamicsNode(Node):
                                                   OUTPUT_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Base state first: when both are ready, the joint state then pairs with the newest.
+        # Raw: the CDR bytes are read into arrays directly (see conversions).
         self.inputs = (
-            self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS),
+            self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS,
+                                     raw=True),
             self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                     INPUT_QOS))
+                                     INPUT_QOS, raw=True))
         if self.params.tick_mode == 'timer':
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
@@ -120,39 +124,50 @@ class DynamicsNode(Node):
         self.get_logger().warning(f'input rejected ({reason}): {exc}',
                                   throttle_duration_sec=LOG_THROTTLE)
 
-    def _on_base_state(self, msg: Odometry):
+    def _on_base_state(self, raw: bytes):
+        """``base_state`` (``nav_msgs/Odometry`` CDR): pose in the world, twist in the base."""
         self.health.received('base_state')
         try:
-            notice = self._pairing.accept_base(msg)
+            base = base_state_from_cdr(raw)
+            notice = self._pairing.accept_base(base)
+        except InputError as exc:
+            self._reject(exc)
+            return
         except InvalidStateError as exc:
             self._reject(exc, 'base_state_')
             return
         if notice is not None:
             self._reject(notice)
-        if msg.header.frame_id:
-            self._outputs[2].header.frame_id = msg.header.frame_id
+        if base.frame_id:
+            self._outputs[2].header.frame_id = base.frame_id
 
-    def _on_joint_state(self, msg: JointState):
+    def _on_joint_state(self, raw: bytes):
+        """``joint_states`` (``sensor_msgs/JointState`` CDR)."""
         self.health.received('joint_states')
+        try:
+            joints = joint_state_from_cdr(raw)
+        except InputError as exc:
+            self._reject(exc)
+            return
         if self.params.tick_mode == 'joint_state':
-            self._tick(msg)
+            self._tick(joints)
         else:
-            self._latest_joint_state = msg
+            self._latest_joint_state = joints
 
     def _on_timer(self):
-        msg = self._latest_joint_state
-        if msg is None:
+        joints = self._latest_joint_state
+        if joints is None:
             return
-        age_ns = self.get_clock().now().nanoseconds - stamp_to_ns(msg.header.stamp)
+        age_ns = self.get_clock().now().nanoseconds - joints.stamp_ns
         if age_ns > self.params.stale_timeout * 1e9:
             self._reject(InputError('stale_joint_state',
                                     f'latest joint_states is {age_ns * 1e-9:.3f} s old'))
             return
-        self._tick(msg)
+        self._tick(joints)
 
-    def _tick(self, msg: JointState):
+    def _tick(self, joints):
         try:
-            tick = self._pairing.tick(msg)
+            tick = self._pairing.tick(joints)
         except InputError as exc:
             self._reject(exc)
             return
@@ -160,7 +175,7 @@ class DynamicsNode(Node):
             self._reject(exc, 'joint_state_')
             return
         self.health.ticked(tick)
-        self._publish(tick, msg.header.stamp)
+        self._publish(tick, stamp_from_ns(joints.stamp_ns))
 
     def _publish(self, tick, stamp):
         conditioning, self_motion, reduced = self._outputs
@@ -179,6 +194,21 @@ class DynamicsNode(Node):
         self._pub_diagnostics.publish(self.health.report(now.nanoseconds, now.to_msg()))
 
 
+def _schedule(node):
+    """Apply ``thread_priority`` to the whole process (its DDS threads exist by now)."""
+    priority = node.params.thread_priority
+    if not priority:
+        return
+    refused = set_fifo_priority(priority)
+    if refused:
+        node.health.scheduling = f'normal (thread_priority {priority}: {refused})'
+        node.get_logger().warning(f'thread_priority {priority}: {refused}; '
+                                  'running with normal scheduling')
+    else:
+        node.health.scheduling = f'SCHED_FIFO {priority}'
+        node.get_logger().info(f'all threads under SCHED_FIFO at priority {priority}')
+
+
 def main(args=None):
     """``ros2 run ffm_dynamics dynamics_node``: exit 2 with one line for a bad parameter."""
     stop = stopping.init(args=args)
@@ -188,6 +218,7 @@ def main(args=None):
         print(f'dynamics_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
+    _schedule(node)
     # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
     # collector, whose full passes over them would otherwise stall a tick for milliseconds.
     gc.freeze()

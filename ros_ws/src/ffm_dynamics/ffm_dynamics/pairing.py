@@ -1,8 +1,10 @@
 """The node's input rule: each joint state ticks the core with the latest base state.
 
 Shared by the dynamics node (live, over DDS) and ``ffm-analyze`` (offline, from a bag), so
-the two pair, refuse and reset identically. No rclpy here: messages come in (ROS messages,
-or anything with the same fields), a core ``Tick`` or an error comes out.
+the two pair, refuse and reset identically. No rclpy here: inputs come in (the
+:class:`~ffm_dynamics.conversions.JointStateInput` and
+:class:`~ffm_dynamics.conversions.BaseStateInput` read from messages or their CDR bytes), a
+core ``Tick`` or an error comes out.
 
 Rules, in the order applied to a joint state:
 
@@ -27,7 +29,7 @@ from collections import deque
 
 import numpy as np
 
-from .conversions import InputError, JointStateReader, base_state_arrays, stamp_to_ns
+from .conversions import BaseStateInput, InputError, JointStateInput, JointStateReader
 from .core import InvalidStateError, state_from_ros
 
 __all__ = ['BASE_HISTORY', 'InputError', 'InputPairing', 'InvalidStateError']
@@ -54,16 +56,15 @@ class InputPairing:
         of the valid base states received, oldest first."""
         self.last_joint_stamp_ns = None
 
-    def accept_base(self, msg):
-        """Take a ``nav_msgs/Odometry`` as the base state in force.
+    def accept_base(self, base: BaseStateInput):
+        """Take a base state as the one in force.
 
         Returns None, or an :class:`InputError` to report when its stamp went backwards (it
         is kept all the same). Raises :class:`InvalidStateError` for an unusable one, which
         is not kept.
         """
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        position, quaternion, twist = base_state_arrays(msg)
-        q, v = state_from_ros(position, quaternion, twist, (), ())
+        stamp_ns = base.stamp_ns
+        q, v = state_from_ros(base.position, base.quaternion, base.twist, (), ())
         notice = None
         if self.bases and stamp_ns < self.bases[-1][0]:
             notice = InputError('stamp_backwards', 'base_state stamp went back from '
@@ -72,11 +73,10 @@ class InputPairing:
         self.bases.append((stamp_ns, (q[0:3], q[3:7], v)))
         return notice
 
-    def tick(self, msg):
-        """Step the core on a ``sensor_msgs/JointState`` and the base state; return the Tick."""
-        positions, velocities = self.reader.read(msg)
-        base_position, base_quaternion, base_twist = self._base_for(
-            stamp_to_ns(msg.header.stamp))
+    def tick(self, joints: JointStateInput):
+        """Step the core on a joint state and the base state paired with it; return the Tick."""
+        positions, velocities = self.reader.read(joints)
+        base_position, base_quaternion, base_twist = self._base_for(joints.stamp_ns)
         # The base part was validated when accepted; the core's step validates the whole.
         return self.core.step(np.concatenate((base_position, base_quaternion, positions)),
                               np.concatenate((base_twist, velocities)))

@@ -98,6 +98,9 @@ DYNAMICS_PARAMETERS = (
     ('diagnostics_period', 1.0, D, 'period of /diagnostics [s]', {'lo': 0.01, 'hi': 3600.0}),
     ('world_frame', 'world', S, "frame of v_c, used when the base state's frame_id is empty",
      {}),
+    ('thread_priority', 0, I, "SCHED_FIFO priority of all the node's threads, 1 to 99 (needs "
+     'CAP_SYS_NICE or an rtprio limit; refused: a warning, normal scheduling); 0 = normal '
+     'scheduling', {'lo': 0, 'hi': 99}),
 )
 
 THRESHOLD_NAMES = ('sigma_c2', 'sigma_c3', 'lambda_j', 'hysteresis')
@@ -208,6 +211,7 @@ class DynamicsParameters:
     reduced_dynamics_decimation: int
     diagnostics_period: float
     world_frame: str
+    thread_priority: int
 
     @property
     def thresholds(self):

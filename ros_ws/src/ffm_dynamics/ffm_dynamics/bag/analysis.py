@@ -4,7 +4,8 @@ The bag's messages are taken in log-time order (the order a recorder received th
 ``ffm-replay`` sends them), paired by :class:`~ffm_dynamics.pairing.InputPairing`, the node's
 own rule, and each tick is filled into the node's three output messages by the node's own
 :mod:`~ffm_dynamics.conversions` functions, stamped with the joint state's stamp and logged at
-the joint state's log time. (De)serialization is rclpy's, with no DDS.
+the joint state's log time. Inputs are read from the bag's CDR bytes by the node's own
+readers; the outputs are serialized by rclpy, with no DDS.
 """
 
 import csv
@@ -12,13 +13,14 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from rclpy.serialization import deserialize_message, serialize_message
+from rclpy.serialization import serialize_message
 
-from ..conversions import (InputError, fill_conditioning, fill_reduced_dynamics,
-                           fill_self_motion, new_outputs, stamp_to_ns)
+from ..conversions import (InputError, base_state_from_cdr, fill_conditioning,
+                           fill_reduced_dynamics, fill_self_motion, joint_state_from_cdr,
+                           new_outputs, stamp_from_ns)
 from ..core import InvalidStateError
 from ..pairing import InputPairing
-from .bagio import BagError, add_topic, message_class, messages, open_bag, open_writer
+from .bagio import BagError, add_topic, messages, open_bag, open_writer
 
 __all__ = ['BASE_TOPIC', 'CSV_COLUMNS', 'GOLDEN_COLUMNS', 'JOINT_TOPIC', 'OUTPUT_TYPES',
            'Series', 'analyze', 'read_csv', 'write_csv']
@@ -91,12 +93,12 @@ def _connection(reader, topic, msgtype):
     return found
 
 
-def _deserialize(raw, cls, topic, reader):
+def _decode(read, raw, topic, reader):
+    """A bag's message through the node's reader; undecodable bytes make the bag unusable."""
     try:
-        return deserialize_message(bytes(raw), cls)
-    except Exception as exc:  # noqa: BLE001 - rclpy raises plain exceptions on bad CDR
-        raise BagError(f'{reader.path}: a {topic} message does not deserialize '
-                       f'({type(exc).__name__})') from None
+        return read(bytes(raw))
+    except InputError as exc:
+        raise BagError(f'{reader.path}: a {topic} message does not decode ({exc})') from None
 
 
 def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/ffm_dynamics',
@@ -115,7 +117,6 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
     with open_bag(bag) as reader:
         joint = _connection(reader, joint_topic, JOINT_TYPE)
         base = _connection(reader, base_topic, BASE_TYPE)
-        joint_cls, base_cls = message_class(JOINT_TYPE), message_class(BASE_TYPE)
         joint_ids = {c.id for c in joint}
         writer = open_writer(out, storage) if out is not None else None
         try:
@@ -124,28 +125,28 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
             decimation = 0
             for conn, log_ns, raw in messages(reader, joint + base):
                 if conn.id not in joint_ids:
-                    msg = _deserialize(raw, base_cls, base_topic, reader)
+                    base_state = _decode(base_state_from_cdr, raw, base_topic, reader)
                     try:
-                        notice = pairing.accept_base(msg)
+                        notice = pairing.accept_base(base_state)
                     except InvalidStateError as exc:
                         series.rejected[f'base_state_{exc.reason}'] += 1
                         continue
                     if notice is not None:
                         series.rejected[notice.reason] += 1
-                    if msg.header.frame_id:
-                        outputs[2].header.frame_id = msg.header.frame_id
+                    if base_state.frame_id:
+                        outputs[2].header.frame_id = base_state.frame_id
                     continue
-                msg = _deserialize(raw, joint_cls, joint_topic, reader)
+                joints = _decode(joint_state_from_cdr, raw, joint_topic, reader)
                 try:
-                    tick = pairing.tick(msg)
+                    tick = pairing.tick(joints)
                 except InputError as exc:
                     series.rejected[exc.reason] += 1
                     continue
                 except InvalidStateError as exc:
                     series.rejected[f'joint_state_{exc.reason}'] += 1
                     continue
-                stamp = msg.header.stamp
-                series.add(stamp_to_ns(stamp), tick)
+                stamp = stamp_from_ns(joints.stamp_ns)
+                series.add(joints.stamp_ns, tick)
                 if writer is None:
                     continue
                 writer.write(conns['conditioning'], log_ns,

@@ -1,0 +1,70 @@
+"""``thread_priority``: every thread of the process under SCHED_FIFO, or a reason why not.
+
+Each case runs in a process of its own: scheduling changes cannot be undone from inside.
+"""
+
+import os
+import resource
+import shutil
+import subprocess
+import sys
+
+import pytest
+
+from ffm_dynamics.realtime import set_fifo_priority
+
+# A process with two threads, one started before the change and one after; prints the reason
+# (or None) and then every thread's policy and priority.
+SCRIPT = """
+import os, threading
+from ffm_dynamics.realtime import set_fifo_priority
+hold = threading.Event()
+before = threading.Thread(target=hold.wait)
+before.start()
+print(set_fifo_priority(5))
+after = threading.Thread(target=hold.wait)
+after.start()
+for tid in sorted(int(t) for t in os.listdir('/proc/self/task')):
+    print(os.sched_getscheduler(tid), os.sched_getparam(tid).sched_priority)
+hold.set()
+"""
+
+
+def _run(prefix=()):
+    done = subprocess.run([*prefix, sys.executable, "-c", SCRIPT], capture_output=True,
+                          text=True, timeout=60)
+    assert done.returncode == 0, done.stderr
+    reason, *threads = done.stdout.splitlines()
+    return reason, [tuple(int(x) for x in line.split()) for line in threads]
+
+
+def _allowed() -> bool:
+    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, "
+                            "os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
+    return probe.returncode == 0
+
+
+@pytest.mark.parametrize("priority", [0, 100, -1])
+def test_a_priority_outside_1_to_99_is_refused(priority):
+    with pytest.raises(ValueError, match=r"outside \[1, 99\]"):
+        set_fifo_priority(priority)
+
+
+@pytest.mark.skipif(not _allowed(), reason="this machine refuses SCHED_FIFO to its processes")
+def test_every_thread_before_and_after_runs_under_sched_fifo():
+    reason, threads = _run()
+    assert reason == "None"
+    assert len(threads) == 3 and set(threads) == {(os.SCHED_FIFO, 5)}
+
+
+@pytest.mark.skipif(shutil.which("setpriv") is None, reason="needs setpriv (util-linux)")
+@pytest.mark.skipif(resource.getrlimit(resource.RLIMIT_RTPRIO)[0] >= 5,
+                    reason="an rtprio limit grants SCHED_FIFO without CAP_SYS_NICE")
+def test_without_the_right_nothing_changes_and_the_reason_says_how_to_get_it():
+    # Without CAP_SYS_NICE (dropped from the bounding and inheritable sets) and with the
+    # default rtprio limit of 0, SCHED_FIFO is refused, even to root.
+    reason, threads = _run(["setpriv", "--bounding-set", "-sys_nice", "--inh-caps",
+                            "-sys_nice"])
+    assert reason.startswith("SCHED_FIFO 5 refused (Operation not permitted)")
+    assert "CAP_SYS_NICE" in reason and "ulimit -r" in reason
+    assert set(threads) == {(os.SCHED_OTHER, 0)}
