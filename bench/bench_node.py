@@ -5,47 +5,57 @@
 Three processes: a load publisher (joint_states and base_state at ``--rate``, each joint state
 stamped with its publish time), the node under test, and this one, which receives the node's
 ``~/conditioning`` (and the two other outputs) and takes latency on ``~/conditioning`` as
-receipt time minus stamp (one host, one clock). The
-baseline is a relay that answers each joint state with an empty Conditioning and does no
-math: the ratios below say what the dynamics cost on top of rclpy and DDS on this machine.
+receipt time minus stamp (one host, one clock). The load runs one second of warm-up before
+the ``--seconds`` measured. Load and receiver are kept light (messages refilled, raw
+subscriptions on the node's own lean loop), since on two cores every instrument competes with
+the node. The baseline is a relay served the same way that answers each joint state with an
+empty Conditioning and does no math: the ratios below say what the dynamics cost on top of
+rclpy and DDS on this machine.
 
 Both servers run twice: with normal scheduling, then with their threads under SCHED_FIFO at
 ``--priority`` (the node's ``thread_priority`` parameter; the relay the same way), where
 this machine allows it. The load and the receiver keep normal scheduling throughout.
-Writes bench/results/node.json.
+Writes bench/results/node.json (``--results``).
 """
 
 import argparse
+import gc
 import json
+import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
+from array import array
 from pathlib import Path
 
 import numpy as np
 import rclpy
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
-from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics import stopping
-from ffm_dynamics.conversions import joint_state_msg, odometry_msg, stamp_from_ns, stamp_to_ns
+from ffm_dynamics.conversions import joint_state_msg, odometry_msg, stamp_from_ns
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
 from ffm_dynamics.realtime import set_fifo_priority
-from ffm_dynamics.spin import spin_until_stopped
+from ffm_dynamics.spin import spin_with_fast_inputs
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
+STAMP = struct.Struct('<iI')  # header.stamp: sec, nanosec
+WARMUP = 1.0  # [s] of load before the measured window
+LINGER = 1.0  # [s] the load stays after its last message
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ffm_dynamics.yaml'
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
 
 
-def publish(rate, seconds, start_delay):
-    """The load: base_state and joint_states at ``rate`` for ``seconds``, paced by deadline."""
+def publish(rate, seconds, start_delay, warmup):
+    """The load: base_state and joint_states at ``rate`` for ``warmup`` + ``seconds``, paced
+    by deadline; prints the count of the measured ones and the stamp [ns] of the first."""
     rclpy.init()
     node = rclpy.create_node('ffm_bench_load')
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -57,41 +67,59 @@ def publish(rate, seconds, start_delay):
             sys.exit('load: no subscriber')
         rclpy.spin_once(node, timeout_sec=0.05)
     time.sleep(start_delay)  # let the late side of discovery settle before the clock starts
+    # The load is an instrument: two messages made once and refilled, no collector pauses.
+    base = odometry_msg((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.01, 0, 0), (0, 0, 0.02),
+                        stamp_from_ns(0), 'world', 'panda_link0')
+    joints = joint_state_msg(JOINTS, Q_ARM, np.full(7, 0.1), np.zeros(7), stamp_from_ns(0))
+    gc.freeze()
     period = 1.0 / rate
     count = round(rate * seconds)
+    first = round(rate * warmup)
+    first_stamp_ns = None
     t0 = time.monotonic()
-    for k in range(count):
+    for k in range(first + count):
         wait = t0 + k * period - time.monotonic()
         if wait > 0.0:
             time.sleep(wait)
-        phase = 0.5 * np.sin(2.0 * np.pi * 0.2 * k * period)
-        q_arm = np.add(Q_ARM, phase)
-        stamp = stamp_from_ns(time.time_ns())
-        base_pub.publish(odometry_msg((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.01, 0, 0),
-                                      (0, 0, 0.02), stamp, 'world', 'panda_link0'))
-        joint_pub.publish(joint_state_msg(JOINTS, q_arm, np.full(7, 0.1), np.zeros(7),
-                                          stamp_from_ns(time.time_ns())))
-    print(count, flush=True)
+        phase = 0.5 * math.sin(2.0 * math.pi * 0.2 * k * period)
+        joints.position = array('d', [q + phase for q in Q_ARM])
+        base.header.stamp = stamp_from_ns(time.time_ns())
+        base_pub.publish(base)
+        stamp_ns = time.time_ns()
+        if k == first:
+            first_stamp_ns = stamp_ns
+        joints.header.stamp = stamp_from_ns(stamp_ns)
+        joint_pub.publish(joints)
+    # Stay a while: the last samples still sit in this process's shared-memory segments until
+    # the server has taken them, and leaving now would lose them.
+    time.sleep(LINGER)
+    print(count, first_stamp_ns, flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 
 
 def relay(priority):
-    """Baseline: answer every joint state with a Conditioning carrying its stamp, no math."""
+    """Baseline: answer every joint state with a Conditioning carrying its stamp, no math.
+
+    Served as the node serves its inputs (raw subscriptions, the lean loop), so that the
+    ratios are the dynamics' own cost; the joint state's stamp is read from its CDR bytes.
+    """
     stop = stopping.init()
     node = rclpy.create_node('ffm_dynamics')
     pub = node.create_publisher(Conditioning, '~/conditioning', OUTPUT_QOS)
     out = Conditioning()
 
-    def answer(msg):
-        out.header.stamp = msg.header.stamp
+    def answer(raw):
+        out.header.stamp.sec, out.header.stamp.nanosec = STAMP.unpack_from(raw, 4)
         pub.publish(out)
-    node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS)
-    node.create_subscription(Odometry, 'base_state', lambda msg: None, INPUT_QOS)
+    inputs = (node.create_subscription(Odometry, 'base_state', _drop, INPUT_QOS, raw=True),
+              node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS,
+                                       raw=True))
     if priority and (refused := set_fifo_priority(priority)):
         sys.exit(f'relay: {refused}')
+    gc.freeze()
     try:
-        spin_until_stopped(node, stop)
+        spin_with_fast_inputs(node, inputs, stop)
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -112,20 +140,36 @@ def _stop(proc):
     return proc.stdout.read()
 
 
-def _drop(msg):
+def _drop(raw):
     """Receive and forget."""
 
 
-def measure(server_args, rate, seconds, full_output):
-    """Run the load against one server; return its figures. Both children end in any case."""
+class _Until:
+    """A stop request for :func:`spin_with_fast_inputs` that is set once ``done()`` holds."""
+
+    def __init__(self, done):
+        self._done = done
+
+    @property
+    def requested(self):
+        return self._done()
+
+
+def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
+    """Run the load against one server; return its figures. Both children end in any case.
+
+    Only the outputs of joint states after the first ``warmup`` seconds count (the first
+    ones may meet a reliable match still being completed). ``largest_gap_ms`` is the longest
+    time between the stamps of two consecutive outputs counted, ``gap_at_s`` where it began.
+    """
     server = _child(server_args)
     load = None
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        load, latencies = _receive(
+        load, received = _receive(
             context, server, rate, seconds, full_output,
-            lambda: _child([__file__, 'publish', str(rate), str(seconds)]))
+            lambda: _child([__file__, 'publish', str(rate), str(seconds), str(warmup)]))
         load_output = _stop(load)
     finally:
         if load is not None:
@@ -134,43 +178,65 @@ def measure(server_args, rate, seconds, full_output):
         rclpy.try_shutdown(context=context)
     if load.returncode != 0:
         raise RuntimeError(f'the load publisher failed: {load_output}')
-    sent = int(load_output.split()[-1])
-    lat = np.array(latencies) * 1e-6
+    sent, first_stamp_ns = (int(x) for x in load_output.split()[-2:])
+    stamps = np.array([stamp for stamp, _ in received if stamp >= first_stamp_ns],
+                      dtype=np.int64)
+    lat = np.array([latency for stamp, latency in received if stamp >= first_stamp_ns]) * 1e-6
+    gaps = np.diff(stamps) * 1e-6
+    gap = int(np.argmax(gaps)) if gaps.size else 0
     return {'sent': sent, 'received': len(lat), 'skipped': sent - len(lat),
             'output_rate_hz': len(lat) / seconds,
+            'warmup_s': warmup, 'warmup_received': len(received) - len(lat),
+            'largest_gap_ms': float(gaps[gap]) if gaps.size else float('nan'),
+            'gap_at_s': float((stamps[gap] - first_stamp_ns) * 1e-9) if gaps.size else 0.0,
             'p50_ms': float(np.percentile(lat, 50)) if len(lat) else float('nan'),
             'p99_ms': float(np.percentile(lat, 99)) if len(lat) else float('nan')}
 
 
 def _receive(context, server, rate, seconds, full_output, start_load):
-    """Receive the server's outputs while the load runs; return (load process, latencies)."""
+    """Receive the server's outputs while the load runs; return (load process, [(stamp [ns],
+    latency [ns])]).
+
+    The receiver is an instrument too: raw subscriptions (the stamp read from the CDR bytes)
+    served by the node's own lean loop, so that it takes as little of the two cores as it can.
+    """
     node = rclpy.create_node('ffm_bench_receiver', context=context)
-    executor = SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     latencies = []
 
-    def received(msg):
-        latencies.append(time.time_ns() - stamp_to_ns(msg.header.stamp))
+    def received(raw):
+        now = time.time_ns()
+        sec, nanosec = STAMP.unpack_from(raw, 4)  # after the little-endian CDR header
+        stamp = sec * 1_000_000_000 + nanosec
+        latencies.append((stamp, now - stamp))
     deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(Conditioning, '/ffm_dynamics/conditioning', received, deep)
+    subscriptions = [node.create_subscription(Conditioning, '/ffm_dynamics/conditioning',
+                                              received, deep, raw=True)]
     # With --all-outputs the other outputs are received too (and dropped).
     if full_output:
-        node.create_subscription(SelfMotion, '/ffm_dynamics/self_motion', _drop, deep)
-        node.create_subscription(ReducedDynamics, '/ffm_dynamics/reduced_dynamics', _drop,
-                                 deep)
+        subscriptions += [
+            node.create_subscription(SelfMotion, '/ffm_dynamics/self_motion', _drop, deep,
+                                     raw=True),
+            node.create_subscription(ReducedDynamics, '/ffm_dynamics/reduced_dynamics',
+                                     _drop, deep, raw=True)]
     deadline = time.monotonic() + 30.0
     while node.count_publishers('/ffm_dynamics/conditioning') == 0:
         if time.monotonic() > deadline:
             raise RuntimeError('the server never came up:\n' + _stop(server))
-        executor.spin_once(timeout_sec=0.05)
+        time.sleep(0.05)
     load = start_load()
     end = time.monotonic() + seconds + 40.0
-    while load.poll() is None and time.monotonic() < end:
-        executor.spin_once(timeout_sec=0.01)
-    drain = time.monotonic() + 1.0
-    while time.monotonic() < drain:
-        executor.spin_once(timeout_sec=0.01)
-    executor.shutdown()
+    drain_end = []
+
+    def done():
+        """After the load has ended (or the time is up), one more second for the last ones."""
+        now = time.monotonic()
+        if not drain_end:
+            if load.poll() is None and now < end:
+                return False
+            drain_end.append(now + 1.0)
+        return now >= drain_end[0]
+    gc.freeze()
+    spin_with_fast_inputs(node, subscriptions, _Until(done))
     node.destroy_node()
     return load, latencies
 
@@ -191,6 +257,10 @@ def _table(title, rows, rate):
     for name, r in (('relay (base)', relay), ('dynamics', node)):
         print(f'{name:14}{r["sent"]:7d}{r["received"]:9d}{r["skipped"]:9d}'
               f'{r["output_rate_hz"]:9.1f}{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}')
+    for name, r in (('relay', relay), ('dynamics', node)):
+        if r['skipped']:
+            print(f'  {name}: {r["skipped"]} outputs missing; the longest stamp gap, '
+                  f'{r["largest_gap_ms"]:.1f} ms, at {r["gap_at_s"]:.1f} s')
     print(f'ratio dynamics / relay: p50 {node["p50_ms"] / relay["p50_ms"]:.2f}x, '
           f'p99 {node["p99_ms"] / relay["p99_ms"]:.2f}x')
     print(f'target: {rate:g} Hz sustained, no tick skipped, p99 under 2 ms: '
@@ -206,6 +276,7 @@ def main():
     parser.add_argument('--all-outputs', action='store_true',
                         help='also receive ~/self_motion and ~/reduced_dynamics (the receiver '
                         'then competes for the two cores too)')
+    parser.add_argument('--results', type=Path, default=RESULTS, help='JSON file to write')
     args = parser.parse_args()
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     script = str(Path(__file__).resolve())
@@ -227,13 +298,14 @@ def main():
                'normal)', rows, args.rate)
     if refusal is not None:
         print(f'\nno SCHED_FIFO run: {refusal}')
-    RESULTS.parent.mkdir(exist_ok=True)
-    RESULTS.write_text(json.dumps(results, indent=2) + '\n')
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    args.results.write_text(json.dumps(results, indent=2) + '\n')
 
 
 if __name__ == '__main__':
     if len(sys.argv) > 1 and sys.argv[1] == 'publish':
-        publish(float(sys.argv[2]), float(sys.argv[3]), start_delay=1.0)
+        publish(float(sys.argv[2]), float(sys.argv[3]), start_delay=1.0,
+                warmup=float(sys.argv[4]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
         relay(int(sys.argv[2]))
     else:

@@ -1,0 +1,26 @@
+"""``make bench``'s node benchmark runs end to end: a short, slow run, checked for content only.
+
+No time is asserted (these machines are noisy): the run must complete, every input of the
+measured window must be answered at 200 Hz, and the figures must be written.
+"""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_node.py"
+
+
+def test_node_bench_measures_relay_and_node_and_writes_its_figures(tmp_path):
+    results = tmp_path / "node.json"
+    done = subprocess.run([sys.executable, str(BENCH), "--rate", "200", "--seconds", "1",
+                           "--priority", "0", "--results", str(results)],
+                          capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stdout + done.stderr
+    assert "ratio dynamics / relay" in done.stdout and "target:" in done.stdout
+    figures = json.loads(results.read_text())
+    for server in ("relay", "dynamics"):
+        row = figures["normal"][server]
+        assert row["sent"] == 200 and row["skipped"] == 0, row
+        assert 0.0 < row["p50_ms"] <= row["p99_ms"]
