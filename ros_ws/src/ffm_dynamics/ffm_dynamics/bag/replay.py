@@ -5,13 +5,14 @@
 
 For machines without rosbag2. Messages go out as the CDR bytes the bag stores (stamps
 untouched), in log-time order, message ``k`` at ``start + (log_k - log_0) / R`` on the
-monotonic clock. Publishers are reliable and volatile (keep last 1000), which both reliable
-and best-effort subscribers match. ``--wait-for-subscribers N`` holds the start until every
+monotonic clock. Publishers are reliable and volatile (keep last 1000), which both reliable and
+best-effort subscribers match. ``--wait-for-subscribers N`` holds the start until every
 publisher has ``N`` matched subscriptions, then ``--settle`` seconds more, so that the far end
 of a fresh DDS match is ready too before the first message (its first samples could be lost
-otherwise); no subscriber in ``--wait-timeout`` seconds is an error. ``--loop`` starts over at
-the end until interrupted (Ctrl-C or SIGTERM). Exit 0 when done or interrupted, 1 with one
-line for a bad bag.
+otherwise); no subscriber in ``--wait-timeout`` seconds is an error. At the end it waits for
+reliable subscribers to acknowledge everything and stays half a second more for best-effort
+ones. ``--loop`` starts over at the end until interrupted (Ctrl-C or SIGTERM). Exit 0 when done
+or interrupted, 1 with one line for a bad bag.
 """
 
 import argparse
@@ -34,6 +35,9 @@ REPLAY_QOS = QoSProfile(depth=1000, history=HistoryPolicy.KEEP_LAST,
                         durability=DurabilityPolicy.VOLATILE)
 POLL = 0.01  # [s] graph polling period while waiting for subscribers
 FLUSH_TIMEOUT = 5.0  # [s] at most this long for reliable subscribers to acknowledge the end
+# [s] then stay this long: best-effort subscribers acknowledge nothing, and the last samples
+# sit in this process's shared-memory segments until they have taken them.
+LINGER = 0.5
 
 
 def _parser():
@@ -121,6 +125,7 @@ def _run(argv):
                 return 0
             for pub in publishers.values():
                 pub.wait_for_all_acked(Duration(seconds=FLUSH_TIMEOUT))
+            stop.sleep(LINGER)
         finally:
             node.destroy_node()
             rclpy.try_shutdown()
