@@ -6,9 +6,9 @@ Three processes: a load publisher (joint_states and base_state at ``--rate``, ea
 stamped with its publish time), the node under test, and this one, which receives the node's
 ``~/conditioning`` (and the two other outputs) and takes latency on ``~/conditioning`` as
 receipt time minus stamp (one host, one clock). The load runs one second of warm-up before
-the ``--seconds`` measured. Load and receiver are kept light (messages refilled, raw
-subscriptions on the node's own lean loop), since on two cores every instrument competes with
-the node. The baseline is a relay served the same way that answers each joint state with an
+the ``--seconds`` measured; stalled, it drops the slots it missed instead of catching up in a
+burst (reported). Load and receiver are kept light (messages refilled, raw subscriptions on
+the node's own lean loop), since on two cores every instrument competes with the node. The baseline is a relay served the same way that answers each joint state with an
 empty Conditioning and does no math: the ratios below say what the dynamics cost on top of
 rclpy and DDS on this machine.
 
@@ -48,6 +48,7 @@ RESULTS = Path(__file__).parent / 'results' / 'node.json'
 STAMP = struct.Struct('<iI')  # header.stamp: sec, nanosec
 WARMUP = 1.0  # [s] of load before the measured window
 LINGER = 1.0  # [s] the load stays after its last message
+MAX_BEHIND = 2  # [periods] the load may lag before it drops slots instead of catching up
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ffm_dynamics.yaml'
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
@@ -55,7 +56,8 @@ Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
 
 def publish(rate, seconds, start_delay, warmup):
     """The load: base_state and joint_states at ``rate`` for ``warmup`` + ``seconds``, paced
-    by deadline; prints the count of the measured ones and the stamp [ns] of the first."""
+    by deadline; prints how many of the measured window it sent, the stamp [ns] of the first,
+    and how many slots of it were dropped (the load stalled, see ``MAX_BEHIND``)."""
     rclpy.init()
     node = rclpy.create_node('ffm_bench_load')
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -73,27 +75,40 @@ def publish(rate, seconds, start_delay, warmup):
     joints = joint_state_msg(JOINTS, Q_ARM, np.full(7, 0.1), np.zeros(7), stamp_from_ns(0))
     gc.freeze()
     period = 1.0 / rate
-    count = round(rate * seconds)
     first = round(rate * warmup)
+    end = first + round(rate * seconds)
+    sent = dropped = 0
     first_stamp_ns = None
     t0 = time.monotonic()
-    for k in range(first + count):
+    k = 0
+    while k < end:
         wait = t0 + k * period - time.monotonic()
         if wait > 0.0:
             time.sleep(wait)
+        elif wait < -MAX_BEHIND * period:
+            # This process was stalled: drop the slots missed rather than send them in a burst
+            # that no sensor would make (and that would overflow the server's input queue).
+            missed = min(int(-wait / period), end - k)
+            dropped += max(0, k + missed - max(k, first))
+            k += missed
+            if k >= end:
+                break
         phase = 0.5 * math.sin(2.0 * math.pi * 0.2 * k * period)
         joints.position = array('d', [q + phase for q in Q_ARM])
         base.header.stamp = stamp_from_ns(time.time_ns())
         base_pub.publish(base)
         stamp_ns = time.time_ns()
-        if k == first:
-            first_stamp_ns = stamp_ns
         joints.header.stamp = stamp_from_ns(stamp_ns)
         joint_pub.publish(joints)
+        if k >= first:
+            sent += 1
+            if first_stamp_ns is None:
+                first_stamp_ns = stamp_ns
+        k += 1
     # Stay a while: the last samples still sit in this process's shared-memory segments until
     # the server has taken them, and leaving now would lose them.
     time.sleep(LINGER)
-    print(count, first_stamp_ns, flush=True)
+    print(sent, first_stamp_ns or 0, dropped, flush=True)
     node.destroy_node()
     rclpy.try_shutdown()
 
@@ -178,13 +193,14 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
         rclpy.try_shutdown(context=context)
     if load.returncode != 0:
         raise RuntimeError(f'the load publisher failed: {load_output}')
-    sent, first_stamp_ns = (int(x) for x in load_output.split()[-2:])
+    sent, first_stamp_ns, dropped = (int(x) for x in load_output.split()[-3:])
     stamps = np.array([stamp for stamp, _ in received if stamp >= first_stamp_ns],
                       dtype=np.int64)
     lat = np.array([latency for stamp, latency in received if stamp >= first_stamp_ns]) * 1e-6
     gaps = np.diff(stamps) * 1e-6
     gap = int(np.argmax(gaps)) if gaps.size else 0
-    return {'sent': sent, 'received': len(lat), 'skipped': sent - len(lat),
+    return {'sent': sent, 'load_dropped': dropped, 'received': len(lat),
+            'skipped': sent - len(lat),
             'output_rate_hz': len(lat) / seconds,
             'warmup_s': warmup, 'warmup_received': len(received) - len(lat),
             'largest_gap_ms': float(gaps[gap]) if gaps.size else float('nan'),
@@ -258,6 +274,9 @@ def _table(title, rows, rate):
         print(f'{name:14}{r["sent"]:7d}{r["received"]:9d}{r["skipped"]:9d}'
               f'{r["output_rate_hz"]:9.1f}{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}')
     for name, r in (('relay', relay), ('dynamics', node)):
+        if r['load_dropped']:
+            print(f'  {name}: the load stalled and dropped {r["load_dropped"]} of its slots '
+                  '(not counted as sent)')
         if r['skipped']:
             print(f'  {name}: {r["skipped"]} outputs missing; the longest stamp gap, '
                   f'{r["largest_gap_ms"]:.1f} ms, at {r["gap_at_s"]:.1f} s')

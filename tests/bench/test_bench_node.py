@@ -22,5 +22,5 @@ def test_node_bench_measures_relay_and_node_and_writes_its_figures(tmp_path):
     figures = json.loads(results.read_text())
     for server in ("relay", "dynamics"):
         row = figures["normal"][server]
-        assert row["sent"] == 200 and row["skipped"] == 0, row
+        assert row["sent"] == 200 and row["skipped"] == 0, (server, row, done.stdout)
         assert 0.0 < row["p50_ms"] <= row["p99_ms"]
