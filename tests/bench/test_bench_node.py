@@ -22,5 +22,8 @@ def test_node_bench_measures_relay_and_node_and_writes_its_figures(tmp_path):
     figures = json.loads(results.read_text())
     for server in ("relay", "dynamics"):
         row = figures["normal"][server]
-        assert row["sent"] == 200 and row["skipped"] == 0, (server, row, done.stdout)
+        # A stalled load drops slots (load_dropped) rather than bursting them; every input it
+        # did send must be answered.
+        assert row["sent"] + row["load_dropped"] == 200, (server, row, done.stdout)
+        assert row["skipped"] == 0, (server, row, done.stdout)
         assert 0.0 < row["p50_ms"] <= row["p99_ms"]
