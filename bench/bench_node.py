@@ -2,13 +2,14 @@
 
     python bench/bench_node.py [--rate 1000] [--seconds 10]
 
-Three processes: a load publisher (joint_states and base_state at ``--rate``, each joint state
-stamped with its publish time), the node under test, and this one, which receives the node's
-``~/conditioning`` (and the two other outputs) and takes latency on ``~/conditioning`` as
-receipt time minus stamp (one host, one clock). The load runs one second of warm-up before
-the ``--seconds`` measured; stalled, it drops the slots it missed instead of catching up in a
-burst (reported). Load and receiver are kept light (messages refilled, raw subscriptions on
-the node's own lean loop), since on two cores every instrument competes with the node. The baseline is a relay served the same way that answers each joint state with an
+Three processes: a load publisher (base_state then joint_states at ``--rate``, both stamped
+with the time just before the pair is published), the node under test, and this one, which
+receives the node's ``~/conditioning`` (and the two other outputs) and takes latency on
+``~/conditioning`` as receipt time minus stamp (one host, one clock). The load runs one second
+of warm-up before the ``--seconds`` measured; stalled, it drops the slots it missed instead of
+catching up in a burst (reported). Load and receiver are kept light (messages refilled, raw
+subscriptions on the node's own lean loop), since on two cores every instrument competes with
+the node. The baseline is a relay served the same way that answers each joint state with an
 empty Conditioning and does no math: the ratios below say what the dynamics cost on top of
 rclpy and DDS on this machine.
 
@@ -48,7 +49,9 @@ RESULTS = Path(__file__).parent / 'results' / 'node.json'
 STAMP = struct.Struct('<iI')  # header.stamp: sec, nanosec
 WARMUP = 1.0  # [s] of load before the measured window
 LINGER = 1.0  # [s] the load stays after its last message
-MAX_BEHIND = 2  # [periods] the load may lag before it drops slots instead of catching up
+# [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the
+# slots it missed rather than send them in a burst that a steady source would never make.
+MAX_BEHIND = 2
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ffm_dynamics.yaml'
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
@@ -95,10 +98,11 @@ def publish(rate, seconds, start_delay, warmup):
                 break
         phase = 0.5 * math.sin(2.0 * math.pi * 0.2 * k * period)
         joints.position = array('d', [q + phase for q in Q_ARM])
-        base.header.stamp = stamp_from_ns(time.time_ns())
-        base_pub.publish(base)
+        # One stamp for the pair, taken before either is published, as a state estimator
+        # stamps one instant: latency then counts from the start of the pair's publishing.
         stamp_ns = time.time_ns()
-        joints.header.stamp = stamp_from_ns(stamp_ns)
+        base.header.stamp = joints.header.stamp = stamp_from_ns(stamp_ns)
+        base_pub.publish(base)
         joint_pub.publish(joints)
         if k >= first:
             sent += 1
