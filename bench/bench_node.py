@@ -138,7 +138,7 @@ def relay(priority):
         sys.exit(f'relay: {refused}')
     gc.freeze()
     try:
-        spin_with_fast_inputs(node, inputs, stop)
+        spin_with_fast_inputs(node, inputs, stop, wake_on=inputs[1:])
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -256,7 +256,7 @@ def _receive(context, server, rate, seconds, full_output, start_load):
             drain_end.append(now + 1.0)
         return now >= drain_end[0]
     gc.freeze()
-    spin_with_fast_inputs(node, subscriptions, _Until(done))
+    spin_with_fast_inputs(node, subscriptions, _Until(done), wake_on=subscriptions[:1])
     node.destroy_node()
     return load, latencies
 

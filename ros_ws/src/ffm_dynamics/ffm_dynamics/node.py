@@ -224,7 +224,7 @@ def main(args=None):
     gc.freeze()
     try:
         if node.params.tick_mode == 'joint_state':
-            spin_with_fast_inputs(node, node.inputs, stop)
+            spin_with_fast_inputs(node, node.inputs, stop, wake_on=node.inputs[1:])
         else:
             spin_until_stopped(node, stop)
     finally:

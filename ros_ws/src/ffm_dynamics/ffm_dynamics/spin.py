@@ -6,7 +6,10 @@ most of a core. :func:`spin_with_fast_inputs` waits on the given subscriptions a
 takes every message there is, one per subscription per round in the order given, and calls
 their callbacks directly; everything else of the node (parameter services, timers) is served by a
 ``SingleThreadedExecutor`` at most every ``SERVICE_PERIOD``, on the same thread, so no
-callback ever runs concurrently with another. Both loops here end when the
+callback ever runs concurrently with another. Given ``wake_on`` (the node's tick trigger,
+``joint_states``), it wakes only for those: a base state published just before its joint
+state is then taken in the same wake-up, one wake-up per tick instead of two, and one that
+comes alone waits at most a ``SERVICE_PERIOD``. Both loops here end when the
 :class:`~ffm_dynamics.stopping.StopRequest` given is set (or the context shuts down), within a
 ``SERVICE_PERIOD``.
 
@@ -38,12 +41,14 @@ def spin_until_stopped(node, stop):
         executor.shutdown()
 
 
-def spin_with_fast_inputs(node, subscriptions, stop):
-    """Serve ``node`` until ``stop`` or a context shutdown; ``subscriptions`` by the lean loop."""
+def spin_with_fast_inputs(node, subscriptions, stop, wake_on=None):
+    """Serve ``node`` until ``stop`` or a context shutdown; ``subscriptions`` by the lean loop,
+    woken by a message on one of ``wake_on`` (a subset of them; default all)."""
+    wake_on = tuple(subscriptions if wake_on is None else wake_on)
     context = node.context
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    wait_set = _rclpy.WaitSet(len(subscriptions), 0, 0, 0, 0, 0, context.handle)
+    wait_set = _rclpy.WaitSet(len(wake_on), 0, 0, 0, 0, 0, context.handle)
     timeout_ns = int(SERVICE_PERIOD * 1e9)
     next_service = time.monotonic()
     try:
@@ -52,7 +57,7 @@ def spin_with_fast_inputs(node, subscriptions, stop):
             for sub in subscriptions:
                 handles.enter_context(sub.handle)
             while context.ok() and not stop.requested:
-                _serve_ready(wait_set, subscriptions, timeout_ns)
+                _serve_ready(wait_set, wake_on, subscriptions, timeout_ns)
                 now = time.monotonic()
                 if now >= next_service:
                     executor.spin_once(timeout_sec=0.0)
@@ -61,10 +66,11 @@ def spin_with_fast_inputs(node, subscriptions, stop):
         executor.shutdown()
 
 
-def _serve_ready(wait_set, subscriptions, timeout_ns):
-    """Wait up to ``timeout_ns`` for input; run the callback of every message then ready."""
+def _serve_ready(wait_set, wake_on, subscriptions, timeout_ns):
+    """Wait up to ``timeout_ns`` for a message on ``wake_on``; then run the callback of every
+    message ready on ``subscriptions``."""
     wait_set.clear_entities()
-    for sub in subscriptions:
+    for sub in wake_on:
         wait_set.add_subscription(sub.handle)
     wait_set.wait(timeout_ns)
     # Rounds of one message per subscription, in the order given, until all are empty: a base
