@@ -24,8 +24,6 @@ import gc
 import json
 import math
 import os
-import signal
-import struct
 import subprocess
 import sys
 import time
@@ -40,13 +38,13 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics import stopping
-from ffm_dynamics.conversions import joint_state_msg, odometry_msg, stamp_from_ns
+from ffm_dynamics.conversions import (joint_state_msg, odometry_msg, stamp_from_ns,
+                                      stamp_ns_from_cdr)
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
 from ffm_dynamics.realtime import set_fifo_priority
 from ffm_dynamics.spin import spin_with_fast_inputs
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
-STAMP = struct.Struct('<iI')  # header.stamp: sec, nanosec
 WARMUP = 1.0  # [s] of load before the measured window
 LINGER = 1.0  # [s] the load stays after its last message
 # [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the
@@ -129,7 +127,7 @@ def relay(priority):
     out = Conditioning()
 
     def answer(raw):
-        out.header.stamp.sec, out.header.stamp.nanosec = STAMP.unpack_from(raw, 4)
+        out.header.stamp = stamp_from_ns(stamp_ns_from_cdr(raw))
         pub.publish(out)
     inputs = (node.create_subscription(Odometry, 'base_state', _drop, INPUT_QOS, raw=True),
               node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS,
@@ -150,12 +148,7 @@ def _child(args):
 
 
 def _stop(proc):
-    if proc.poll() is None:
-        os.killpg(proc.pid, signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, signal.SIGKILL)
+    stopping.stop_process_group(proc, timeout=10.0)
     return proc.stdout.read()
 
 
@@ -225,8 +218,7 @@ def _receive(context, server, rate, seconds, full_output, start_load):
 
     def received(raw):
         now = time.time_ns()
-        sec, nanosec = STAMP.unpack_from(raw, 4)  # after the little-endian CDR header
-        stamp = sec * 1_000_000_000 + nanosec
+        stamp = stamp_ns_from_cdr(raw)
         latencies.append((stamp, now - stamp))
     deep = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
     subscriptions = [node.create_subscription(Conditioning, '/ffm_dynamics/conditioning',

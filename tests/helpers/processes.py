@@ -1,11 +1,12 @@
 """Start project programs as processes of their own and stop them cleanly."""
 
 import os
-import signal
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from ffm_dynamics.stopping import stop_process_group
 
 
 class Process:
@@ -29,17 +30,18 @@ class Process:
 
     def stop(self, timeout: float = 10.0) -> int:
         """SIGINT (as Ctrl-C would), then SIGKILL if it does not end in time."""
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signal.SIGINT)
-            try:
-                self.popen.wait(timeout=timeout)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait()
+        code = stop_process_group(self.popen, timeout)
         self._log.close()
-        return self.popen.returncode
+        return code
 
 
 def python_module(module: str, *args) -> list:
     """Command line running ``python -m module args`` with this interpreter."""
     return [sys.executable, "-m", module, *args]
+
+
+def may_use_sched_fifo() -> bool:
+    """Whether a process started from here may use SCHED_FIFO (root, CAP_SYS_NICE, rtprio)."""
+    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
+                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
+    return probe.returncode == 0

@@ -1,8 +1,6 @@
 """Bad parameters stop start-up with one line naming them; run-time changes are validated."""
 
 import os
-import subprocess
-import sys
 import time
 
 import pytest
@@ -11,7 +9,7 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from helpers.node_driver import (PROBE_JOINTS, PROBE_Q, PROBE_V, NodeDriver,
                                  dynamics_node_command)
-from helpers.processes import Process
+from helpers.processes import Process, may_use_sched_fifo
 from helpers.robot_io import joint_state, odometry
 
 BAD = [
@@ -86,13 +84,6 @@ def test_timer_mode_ticks_at_its_rate_on_the_latest_joint_state():
         driver.close()
 
 
-def _may_use_sched_fifo() -> bool:
-    """Whether a process started from here may use SCHED_FIFO (root, CAP_SYS_NICE, rtprio)."""
-    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler("
-                            "0, os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
-    return probe.returncode == 0
-
-
 def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
     driver = NodeDriver("-p", "thread_priority:=7", "-p", "diagnostics_period:=0.2")
     try:
@@ -104,7 +95,7 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
         priorities = {os.sched_getparam(t).sched_priority for t in threads}
     finally:
         driver.close()
-    if _may_use_sched_fifo():
+    if may_use_sched_fifo():
         assert scheduling == "SCHED_FIFO 7"
         assert policies == {os.SCHED_FIFO} and priorities == {7}, (policies, priorities)
     else:

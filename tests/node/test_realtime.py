@@ -12,6 +12,7 @@ import sys
 import pytest
 
 from ffm_dynamics.realtime import set_fifo_priority
+from helpers.processes import may_use_sched_fifo
 
 # A process with two threads, one started before the change and one after; prints the reason
 # (or None) and then every thread's policy and priority.
@@ -38,19 +39,14 @@ def _run(prefix=()):
     return reason, [tuple(int(x) for x in line.split()) for line in threads]
 
 
-def _allowed() -> bool:
-    probe = subprocess.run([sys.executable, "-c", "import os; os.sched_setscheduler(0, "
-                            "os.SCHED_FIFO, os.sched_param(1))"], capture_output=True)
-    return probe.returncode == 0
-
-
 @pytest.mark.parametrize("priority", [0, 100, -1])
 def test_a_priority_outside_1_to_99_is_refused(priority):
     with pytest.raises(ValueError, match=r"outside \[1, 99\]"):
         set_fifo_priority(priority)
 
 
-@pytest.mark.skipif(not _allowed(), reason="this machine refuses SCHED_FIFO to its processes")
+@pytest.mark.skipif(not may_use_sched_fifo(),
+                    reason="this machine refuses SCHED_FIFO to its processes")
 def test_every_thread_before_and_after_runs_under_sched_fifo():
     reason, threads = _run()
     assert reason == "None"

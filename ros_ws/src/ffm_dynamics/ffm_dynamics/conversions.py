@@ -28,7 +28,7 @@ __all__ = [
     'BaseStateInput', 'InputError', 'JointStateInput', 'JointStateReader',
     'base_state_from_cdr', 'base_state_from_msg', 'fill_conditioning', 'fill_reduced_dynamics',
     'fill_self_motion', 'joint_state_from_cdr', 'joint_state_from_msg', 'joint_state_msg',
-    'new_outputs', 'odometry_msg', 'stamp_from_ns', 'stamp_to_ns',
+    'new_outputs', 'odometry_msg', 'stamp_from_ns', 'stamp_ns_from_cdr', 'stamp_to_ns',
 ]
 
 
@@ -107,7 +107,10 @@ def base_state_from_msg(msg: Odometry) -> BaseStateInput:
 # NUL, then the bytes; a sequence is a uint32 count, then the elements (an empty one has no
 # padding). Odometry's tail is 85 doubles in one run: pose (7), its covariance (36), twist
 # (6), its covariance (36).
-_ENDIAN = {b'\x00\x01': '<', b'\x00\x00': '>'}
+# The readers of each byte order, by encapsulation id: (uint32, stamp (int32, uint32), float64).
+_FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 'iI'),
+                            np.dtype(endian + 'f8'))
+            for encapsulation, endian in ((b'\x00\x01', '<'), (b'\x00\x00', '>'))}
 _ODOMETRY_DOUBLES = 7 + 36 + 6 + 36
 
 
@@ -117,15 +120,13 @@ class _CdrReader:
     __slots__ = ('buf', 'pos', 'u32', 'stamp', 'f8')
 
     def __init__(self, raw: bytes):
-        endian = _ENDIAN.get(bytes(raw[0:2]))
-        if endian is None:
+        formats = _FORMATS.get(bytes(raw[0:2]))
+        if formats is None:
             raise ValueError(f'CDR encapsulation {bytes(raw[0:2]).hex()} is not XCDR1 '
                              '(00 01 little endian, 00 00 big endian)')
         self.buf = raw
         self.pos = 4
-        self.u32 = struct.Struct(endian + 'I')
-        self.stamp = struct.Struct(endian + 'iI')
-        self.f8 = np.dtype(endian + 'f8')
+        self.u32, self.stamp, self.f8 = formats
 
     def align(self, size):
         self.pos += -(self.pos - 4) % size
@@ -162,6 +163,15 @@ class _CdrReader:
 def _malformed(what, raw, exc) -> InputError:
     return InputError(f'{what}_malformed', f'{what} CDR ({len(raw)} bytes) does not decode: '
                       f'{exc}')
+
+
+def stamp_ns_from_cdr(raw: bytes) -> int:
+    """``header.stamp`` [ns] of any message whose first field is a ``std_msgs/Header``, from
+    its CDR bytes; :class:`InputError` if they are bad."""
+    try:
+        return _CdrReader(raw).header_stamp_ns()
+    except (ValueError, struct.error) as exc:
+        raise _malformed('header', raw, exc) from None
 
 
 def joint_state_from_cdr(raw: bytes) -> JointStateInput:

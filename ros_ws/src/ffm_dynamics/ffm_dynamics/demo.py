@@ -10,8 +10,6 @@ Exit status 0 when the node answered, 1 when it never did.
 """
 
 import argparse
-import os
-import signal
 import subprocess
 import sys
 import time
@@ -47,14 +45,8 @@ class Child:
                                       text=True)
 
     def stop(self):
-        """SIGINT, as Ctrl-C; SIGKILL if it has not ended within ``STOP_TIMEOUT``."""
-        if self.popen.poll() is None:
-            os.killpg(self.popen.pid, signal.SIGINT)
-            try:
-                self.popen.wait(timeout=STOP_TIMEOUT)
-            except subprocess.TimeoutExpired:
-                os.killpg(self.popen.pid, signal.SIGKILL)
-                self.popen.wait()
+        """SIGINT, as Ctrl-C; SIGKILL if it has not ended within ``STOP_TIMEOUT``; its output."""
+        stopping.stop_process_group(self.popen, STOP_TIMEOUT)
         return self.popen.stdout.read()
 
 

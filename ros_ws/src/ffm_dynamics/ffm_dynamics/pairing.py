@@ -51,9 +51,11 @@ class InputPairing:
         self.core = core
         self.reader = JointStateReader(joint_names)
         self.stale_timeout = stale_timeout
+        self._stale_timeout_ns = stale_timeout * 1e9
         self.bases = deque(maxlen=BASE_HISTORY)
-        """``(stamp [ns], (position (3) [m], quaternion xyzw (4), twist (6) [m/s, rad/s]))``
-        of the valid base states received, oldest first."""
+        """``(stamp [ns], q_base, v_base)`` of the valid base states received, oldest first:
+        the base's part of Pinocchio's ``q`` (position [m], quaternion xyzw; 7) and ``v``
+        (twist in the base frame [m/s, rad/s]; 6)."""
         self.last_joint_stamp_ns = None
 
     def accept_base(self, base: BaseStateInput):
@@ -70,20 +72,20 @@ class InputPairing:
             notice = InputError('stamp_backwards', 'base_state stamp went back from '
                                 f'{self.bases[-1][0]} to {stamp_ns} ns: new timeline')
             self.bases.clear()
-        self.bases.append((stamp_ns, (q[0:3], q[3:7], v)))
+        self.bases.append((stamp_ns, q, v))
         return notice
 
     def tick(self, joints: JointStateInput):
         """Step the core on a joint state and the base state paired with it; return the Tick."""
         positions, velocities = self.reader.read(joints)
-        base_position, base_quaternion, base_twist = self._base_for(joints.stamp_ns)
+        q_base, v_base = self._base_for(joints.stamp_ns)
         # The base part was validated when accepted; the core's step validates the whole.
-        return self.core.step(np.concatenate((base_position, base_quaternion, positions)),
-                              np.concatenate((base_twist, velocities)))
+        return self.core.step(np.concatenate((q_base, positions)),
+                              np.concatenate((v_base, velocities)))
 
     def _base_for(self, stamp_ns):
-        """The base state to pair with a joint state stamped ``stamp_ns``; refuse one that
-        goes back in time or has no fresh base state."""
+        """``(q_base, v_base)`` to pair with a joint state stamped ``stamp_ns``; refuse one
+        that goes back in time or has no fresh base state."""
         last, self.last_joint_stamp_ns = self.last_joint_stamp_ns, stamp_ns
         if last is not None and stamp_ns < last:
             self.core.reset()
@@ -91,13 +93,13 @@ class InputPairing:
                              f'{stamp_ns} ns; state reset, next message starts afresh')
         if not self.bases:
             raise InputError('no_base_state', 'no valid base_state received yet')
-        base_stamp_ns, base = self.bases[-1]
+        base_stamp_ns, q_base, v_base = self.bases[-1]
         for candidate in reversed(self.bases):
             if candidate[0] <= stamp_ns:
-                base_stamp_ns, base = candidate
+                base_stamp_ns, q_base, v_base = candidate
                 break
         age_ns = stamp_ns - base_stamp_ns
-        if abs(age_ns) > self.stale_timeout * 1e9:
+        if abs(age_ns) > self._stale_timeout_ns:
             raise InputError('stale_base_state', f'base_state is {age_ns * 1e-9:+.3f} s from '
                              f'the joint state (stale_timeout {self.stale_timeout} s)')
-        return base
+        return q_base, v_base

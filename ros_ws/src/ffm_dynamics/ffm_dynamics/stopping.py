@@ -7,22 +7,25 @@ and a program stopped by Ctrl-C then fails. :func:`init` starts rclpy without it
 installs :class:`StopRequest`'s, which only set a flag: every loop of the project's programs
 waits at most a fraction of a second at a time and ends when the flag is set. Unless told
 otherwise, a second signal of the same kind ends the process at once (the default action), for
-a program that hangs.
+a program that hangs. :func:`stop_process_group` is the other side: how the project's
+programs stop the ones they started.
 """
 
+import os
 import signal
+import subprocess
 import threading
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
 
-__all__ = ['SIGNALS', 'StopRequest', 'init']
+__all__ = ['SIGNALS', 'StopRequest', 'init', 'stop_process_group']
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class StopRequest:
-    """Set once SIGINT or SIGTERM has arrived (or :meth:`set` was called)."""
+    """Set once SIGINT or SIGTERM has arrived."""
 
     def __init__(self, repeat_ends_process=True):
         self._event = threading.Event()
@@ -39,9 +42,6 @@ class StopRequest:
             signal.signal(signum, signal.SIG_DFL)
         self._event.set()
 
-    def set(self):
-        self._event.set()
-
     @property
     def requested(self) -> bool:
         return self._event.is_set()
@@ -56,3 +56,17 @@ def init(args=None, repeat_ends_process=True) -> StopRequest:
     stop = StopRequest(repeat_ends_process).install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return stop
+
+
+def stop_process_group(popen: subprocess.Popen, timeout: float) -> int:
+    """Stop a child started with ``start_new_session=True`` and everything it started: SIGINT
+    to its process group, as Ctrl-C would, then SIGKILL if it has not ended within
+    ``timeout`` [s]. Returns its exit status (at once if it had already ended)."""
+    if popen.poll() is None:
+        os.killpg(popen.pid, signal.SIGINT)
+        try:
+            popen.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            os.killpg(popen.pid, signal.SIGKILL)
+            popen.wait()
+    return popen.returncode
