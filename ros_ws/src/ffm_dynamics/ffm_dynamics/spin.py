@@ -1,17 +1,24 @@
 """Serving a node whose input subscriptions run at 1 kHz: a lean wait loop beside the executor.
 
-rclpy's executors rebuild their wait set and wrap every callback in a task on each wake-up,
-about 0.15 ms of Python per message on these machines: at 1 kHz on two input topics that is
-most of a core. :func:`spin_with_fast_inputs` waits on the given subscriptions alone, then
-takes every message there is, one per subscription per round in the order given, and calls
-their callbacks directly; everything else of the node (parameter services, timers) is served by a
-``SingleThreadedExecutor`` at most every ``SERVICE_PERIOD``, on the same thread, so no
-callback ever runs concurrently with another. Given ``wake_on`` (the node's tick trigger,
-``joint_states``), it wakes only for those: a base state published just before its joint
-state is then taken in the same wake-up, one wake-up per tick instead of two, and one that
-comes alone waits at most a ``SERVICE_PERIOD``. Both loops here end when the
-:class:`~ffm_dynamics.stopping.StopRequest` given is set (or the context shuts down), within a
-``SERVICE_PERIOD``.
+rclpy's executors rebuild their wait set and wrap every callback in a task on each wake-up:
+about 0.15 ms of Python per message on these machines, and a ``spin_once`` that finds nothing
+to do costs 0.3 ms (more under load). At 1 kHz on two input topics that is most of a core.
+
+:func:`spin_with_fast_inputs` keeps one wait set of its own: the given fast subscriptions
+(only those of ``wake_on``, the node's tick trigger, when given) and the node's other
+request-driven entities (its timers, services, clients and other subscriptions). After each
+wait it takes every fast message there is, one per subscription per round in the order given,
+and calls their callbacks directly; only when one of the other entities is ready does it hand
+the node to a ``SingleThreadedExecutor`` for one ``spin_once``, on the same thread, so no
+callback ever runs concurrently with another. Parameter requests and timers (diagnostics) are
+then served as soon as they are due, at no cost per tick. Guard conditions and waitables (QoS
+event handlers) are left to the executor, which is also run every ``FULL_SERVICE_PERIOD``.
+
+With ``wake_on``, a fast message on another subscription (a base state published just before
+its joint state) is taken in the same wake-up as the next ``wake_on`` one, one wake-up per
+tick instead of two; one that comes alone waits at most a ``SERVICE_PERIOD``. Both loops here
+end within a ``SERVICE_PERIOD`` of the :class:`~ffm_dynamics.stopping.StopRequest` given being
+set (or of the context shutting down).
 
 It uses rclpy's wait-set binding (``rclpy.impl.implementation_singleton``), the one the
 executors themselves use, as shipped with ROS 2 Jazzy's rclpy 7.x.
@@ -23,11 +30,15 @@ from contextlib import ExitStack
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-__all__ = ['SERVICE_PERIOD', 'spin_until_stopped', 'spin_with_fast_inputs']
+__all__ = ['FULL_SERVICE_PERIOD', 'SERVICE_PERIOD', 'spin_until_stopped',
+           'spin_with_fast_inputs']
 
-#: Longest wait between two services of the node's other entities [s]: parameter requests and
-#: timers (diagnostics at 1 Hz) are answered within it.
+#: Longest wait [s] of a loop here before it checks for a stop request, and of a fast message
+#: not in ``wake_on`` before it is taken.
 SERVICE_PERIOD = 0.01
+#: Longest time [s] between two executor passes of :func:`spin_with_fast_inputs`: what its own
+#: wait set leaves out (guard conditions, waitables such as QoS event handlers) waits that long.
+FULL_SERVICE_PERIOD = 0.5
 
 
 def spin_until_stopped(node, stop):
@@ -43,39 +54,96 @@ def spin_until_stopped(node, stop):
 
 def spin_with_fast_inputs(node, subscriptions, stop, wake_on=None):
     """Serve ``node`` until ``stop`` or a context shutdown; ``subscriptions`` by the lean loop,
-    woken by a message on one of ``wake_on`` (a subset of them; default all)."""
-    wake_on = tuple(subscriptions if wake_on is None else wake_on)
+    woken by a message on one of ``wake_on`` (a subset of them; default all) or by another
+    entity of the node being ready."""
+    subscriptions = tuple(subscriptions)
+    wake_on = subscriptions if wake_on is None else tuple(wake_on)
     context = node.context
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    wait_set = _rclpy.WaitSet(len(wake_on), 0, 0, 0, 0, 0, context.handle)
     timeout_ns = int(SERVICE_PERIOD * 1e9)
-    next_service = time.monotonic()
     try:
         with ExitStack() as handles:
             handles.enter_context(context.handle)
             for sub in subscriptions:
                 handles.enter_context(sub.handle)
             while context.ok() and not stop.requested:
-                _serve_ready(wait_set, wake_on, subscriptions, timeout_ns)
-                now = time.monotonic()
-                if now >= next_service:
-                    executor.spin_once(timeout_sec=0.0)
-                    next_service = now + SERVICE_PERIOD
+                # The node's other entities, gathered afresh after each executor pass (only a
+                # callback, run there, can add one).
+                with _WaitSet(node, subscriptions, wake_on) as wait_set:
+                    next_full = time.monotonic() + FULL_SERVICE_PERIOD
+                    while context.ok() and not stop.requested:
+                        others_ready = wait_set.wait(timeout_ns)
+                        _take_all(subscriptions)
+                        if others_ready or time.monotonic() >= next_full:
+                            break
+                executor.spin_once(timeout_sec=0.0)
     finally:
         executor.shutdown()
 
 
-def _serve_ready(wait_set, wake_on, subscriptions, timeout_ns):
-    """Wait up to ``timeout_ns`` for a message on ``wake_on``; then run the callback of every
-    message ready on ``subscriptions``."""
-    wait_set.clear_entities()
-    for sub in wake_on:
-        wait_set.add_subscription(sub.handle)
-    wait_set.wait(timeout_ns)
-    # Rounds of one message per subscription, in the order given, until all are empty: a base
-    # state that arrived while a joint state was being served is taken before the next joint
-    # state, as the order of arrival has it.
+class _WaitSet:
+    """The lean loop's wait set: ``wake_on`` and the node's other timers, services, clients and
+    subscriptions, whose handles it holds while in use (``with``)."""
+
+    def __init__(self, node, fast, wake_on):
+        fast = set(fast)
+        self._subs = [*wake_on, *(s for s in node.subscriptions if s not in fast)]
+        self._timers = list(node.timers)
+        self._clients = list(node.clients)
+        self._services = list(node.services)
+        self._wake_count = len(wake_on)
+        self._context = node.context
+        self._handles = ExitStack()
+
+    def __enter__(self):
+        entities = (*self._subs, *self._timers, *self._clients, *self._services)
+        for entity in entities:
+            self._handles.enter_context(entity.handle)
+        self._sub_handles = [s.handle for s in self._subs]
+        self._other_subs = {s.handle.pointer for s in self._subs[self._wake_count:]}
+        self._timer_handles = [t.handle for t in self._timers]
+        self._client_handles = [c.handle for c in self._clients]
+        self._service_handles = [s.handle for s in self._services]
+        self._wait_set = _rclpy.WaitSet(len(self._subs), 0, len(self._timers),
+                                        len(self._clients), len(self._services), 0,
+                                        self._context.handle)
+        return self
+
+    def __exit__(self, *exc):
+        self._wait_set.destroy_when_not_in_use()
+        return self._handles.__exit__(*exc)
+
+    def wait(self, timeout_ns):
+        """Wait up to ``timeout_ns`` (less when a timer is due first); True when one of the
+        node's other entities is ready for the executor."""
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for handle in self._sub_handles:
+            wait_set.add_subscription(handle)
+        for handle in self._timer_handles:
+            wait_set.add_timer(handle)
+        for handle in self._client_handles:
+            wait_set.add_client(handle)
+        for handle in self._service_handles:
+            wait_set.add_service(handle)
+        wait_set.wait(timeout_ns)
+        if self._other_subs and not self._other_subs.isdisjoint(
+                wait_set.get_ready_entities('subscription')):
+            return True
+        if wait_set.get_ready_entities('service') or wait_set.get_ready_entities('client'):
+            return True
+        # rcl may report a cancelled timer; the executor runs only one that is ready.
+        ready = wait_set.get_ready_entities('timer')
+        return bool(ready) and any(h.pointer in ready and h.is_timer_ready()
+                                   for h in self._timer_handles)
+
+
+def _take_all(subscriptions):
+    """Run the callback of every message ready on ``subscriptions``: rounds of one message per
+    subscription, in the order given, until all are empty, so that a base state that arrived
+    while a joint state was being served is taken before the next joint state, as the order of
+    arrival has it."""
     took = True
     while took:
         took = False
