@@ -11,6 +11,7 @@ import pytest
 from core_cases import ALL_CASES, rel_err, robot, states
 from ffm_dynamics.core import (DynamicsCore, InvalidStateError, QUATERNION_NORM_TOLERANCE,
                                state_from_ros, SUGGESTED_THRESHOLDS, Tier)
+from ffm_dynamics.core.state import MAX_ABS_VALUE
 
 
 def _assert_all_finite(tick):
@@ -130,6 +131,15 @@ def test_state_from_ros_rejects_with_a_reason(args, reason):
     with pytest.raises(InvalidStateError) as info:
         state_from_ros(*args)
     assert info.value.reason == reason
+
+
+def test_state_from_ros_bounds_each_entry_not_their_sum():
+    big = 0.9 * MAX_ABS_VALUE  # two of them: a squared norm beyond MAX_ABS_VALUE**2
+    q, v = state_from_ros([0, 0, 0], [0, 0, 0, 1], [big, big, 0, 0, 0, 0], [0] * 7, [0] * 7)
+    assert v[0] == v[1] == big
+    with pytest.raises(InvalidStateError) as info:
+        state_from_ros([0, 0, 0], [0, 0, 0, 1], [big, 2 * big, 0, 0, 0, 0], [0] * 7, [0] * 7)
+    assert info.value.reason == 'range' and 'base_twist_in_base' in str(info.value)
 
 
 def test_core_imports_without_rclpy():

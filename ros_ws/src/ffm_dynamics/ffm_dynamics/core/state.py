@@ -33,7 +33,7 @@ _UNIT_NORM2_SLACK = 4.0 * float(np.finfo(np.float64).eps)
 
 
 def _vector(name, value, size=None):
-    """``value`` as a finite 1-D float64 array (of ``size`` if given), else raise."""
+    """``value`` as a 1-D float64 array (of ``size`` if given), else raise; values unchecked."""
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
@@ -41,7 +41,6 @@ def _vector(name, value, size=None):
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
         want = f'({size},)' if size is not None else 'a 1-D array'
         raise InvalidStateError('shape', f'{name} has shape {arr.shape}, expected {want}')
-    _check_values(name, arr)
     return arr
 
 
@@ -74,13 +73,21 @@ def state_from_ros(base_position, base_quaternion_xyzw, base_twist_in_base, join
     Returns new float64 arrays ``q`` (7+n) and ``v`` (6+n).
     Raises :class:`InvalidStateError` (``reason`` 'shape', 'nan', 'quaternion' or 'range').
     """
-    pos = _vector('base_position', base_position, 3)
-    quat = _vector('base_quaternion_xyzw', base_quaternion_xyzw, 4).copy()
-    twist = _vector('base_twist_in_base', base_twist_in_base, 6)
-    qj = _vector('joint_positions', joint_positions)
-    vj = _vector('joint_velocities', joint_velocities, qj.shape[0])
-    _unit_quaternion(quat, 'base_quaternion_xyzw', float(quat.dot(quat)))
-    return np.concatenate((pos, quat, qj)), np.concatenate((twist, vj))
+    fields = {'base_position': _vector('base_position', base_position, 3),
+              'base_quaternion_xyzw': _vector('base_quaternion_xyzw', base_quaternion_xyzw, 4),
+              'base_twist_in_base': _vector('base_twist_in_base', base_twist_in_base, 6)}
+    fields['joint_positions'] = qj = _vector('joint_positions', joint_positions)
+    fields['joint_velocities'] = _vector('joint_velocities', joint_velocities, qj.shape[0])
+    pos, quat, twist, qj, vj = fields.values()
+    q, v = np.concatenate((pos, quat, qj)), np.concatenate((twist, vj))
+    # One test for all values (NaN and Inf fail it, as does an entry beyond MAX_ABS_VALUE);
+    # failing it, each field is checked to name the culprit, and a state whose entries are all
+    # within bounds passes after all.
+    if not q.dot(q) + v.dot(v) <= _MAX_SQUARED:
+        for name, arr in fields.items():
+            _check_values(name, arr)
+    _unit_quaternion(q[3:7], 'base_quaternion_xyzw', float(quat.dot(quat)))
+    return q, v
 
 
 def validate_state(q, v, nq, nv):
