@@ -13,9 +13,11 @@ the node. The baseline is a relay served the same way that answers each joint st
 empty Conditioning and does no math: the ratios below say what the dynamics cost on top of
 rclpy and DDS on this machine.
 
-Both servers run twice: with normal scheduling, then with their threads under SCHED_FIFO at
-``--priority`` (the node's ``thread_priority`` parameter; the relay the same way), where
-this machine allows it. The load and the receiver keep normal scheduling throughout.
+Both servers run twice: with the node's defaults, then real-time tuned where this machine
+allows it: their threads under SCHED_FIFO at ``--priority`` (the node's ``thread_priority``)
+and the machine's CPU wake-up latency held at ``--cpu-latency`` us while the server runs (its
+``cpu_dma_latency``; on an idle VM CPU this matters most). The relay is tuned the same way;
+the load and the receiver keep normal scheduling throughout.
 Writes bench/results/node.json (``--results``).
 """
 
@@ -41,7 +43,7 @@ from ffm_dynamics import stopping
 from ffm_dynamics.conversions import (joint_state_msg, odometry_msg, stamp_from_ns,
                                       stamp_ns_from_cdr)
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
-from ffm_dynamics.realtime import set_fifo_priority
+from ffm_dynamics.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.spin import spin_with_fast_inputs
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
@@ -115,11 +117,13 @@ def publish(rate, seconds, start_delay, warmup):
     rclpy.try_shutdown()
 
 
-def relay(priority):
+def relay(priority, cpu_latency):
     """Baseline: answer every joint state with a Conditioning carrying its stamp, no math.
 
     Served as the node serves its inputs (raw subscriptions, the lean loop), so that the
     ratios are the dynamics' own cost; the joint state's stamp is read from its CDR bytes.
+    Tuned as the node is by ``thread_priority`` (``priority`` > 0) and ``cpu_dma_latency``
+    (``cpu_latency`` >= 0).
     """
     stop = stopping.init()
     node = rclpy.create_node('ffm_dynamics')
@@ -134,10 +138,17 @@ def relay(priority):
                                        raw=True))
     if priority and (refused := set_fifo_priority(priority)):
         sys.exit(f'relay: {refused}')
+    latency_request = None
+    if cpu_latency >= 0:
+        latency_request, refused = request_cpu_dma_latency(cpu_latency)
+        if refused:
+            sys.exit(f'relay: {refused}')
     gc.freeze()
     try:
         spin_with_fast_inputs(node, inputs, stop, wake_on=inputs[1:])
     finally:
+        if latency_request is not None:
+            latency_request.close()
         node.destroy_node()
         rclpy.try_shutdown()
 
@@ -253,11 +264,13 @@ def _receive(context, server, rate, seconds, full_output, start_load):
     return load, latencies
 
 
-def _fifo_refusal(priority):
-    """None when this machine lets a process use SCHED_FIFO at ``priority``, else why not."""
-    probe = subprocess.run([sys.executable, '-c', 'import sys; from ffm_dynamics.realtime '
-                            f'import set_fifo_priority as s; r = s({priority}); '
-                            'sys.exit(r) if r else None'], capture_output=True, text=True)
+def _refusal(call):
+    """None when this machine lets a process make ``call`` (of ffm_dynamics.realtime, which
+    returns a refusal or None, or a pair whose second item is one), else why not."""
+    probe = subprocess.run([sys.executable, '-c', 'import sys; from ffm_dynamics import '
+                            f'realtime; r = realtime.{call}; r = r[1] if isinstance(r, tuple) '
+                            'else r; sys.exit(r) if r else None'], capture_output=True,
+                           text=True)
     return probe.stderr.strip() if probe.returncode else None
 
 
@@ -287,7 +300,10 @@ def main():
     parser.add_argument('--rate', type=float, default=1000.0, help='input rate [Hz]')
     parser.add_argument('--seconds', type=float, default=10.0, help='load duration [s]')
     parser.add_argument('--priority', type=int, default=50,
-                        help='SCHED_FIFO priority of the second run (1-99); 0 = no such run')
+                        help='SCHED_FIFO priority of the tuned run (1-99); 0 = normal '
+                        'scheduling there too')
+    parser.add_argument('--cpu-latency', type=int, default=0,
+                        help='CPU wake-up latency [us] held in the tuned run; -1 = no request')
     parser.add_argument('--all-outputs', action='store_true',
                         help='also receive ~/self_motion and ~/reduced_dynamics (the receiver '
                         'then competes for the two cores too)')
@@ -296,23 +312,31 @@ def main():
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     script = str(Path(__file__).resolve())
     node_args = ['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)]
-    runs = {'normal': ([script, 'relay', '0'], node_args)}
-    refusal = _fifo_refusal(args.priority) if args.priority else 'not asked for'
-    if refusal is None:
-        runs[f'sched_fifo_{args.priority}'] = (
-            [script, 'relay', str(args.priority)],
-            [*node_args, '-p', f'thread_priority:={args.priority}'])
-    results = {'rate_hz': args.rate, 'seconds': args.seconds}
+    runs = {'normal': ([script, 'relay', '0', '-1'], node_args)}
+    priority, latency, refusals = args.priority, args.cpu_latency, []
+    if priority and (refused := _refusal(f'set_fifo_priority({priority})')):
+        priority, refusals = 0, refusals + [refused]
+    if latency >= 0 and (refused := _refusal(f'request_cpu_dma_latency({latency})')):
+        latency, refusals = -1, refusals + [refused]
+    tuning = ([f'SCHED_FIFO {priority}'] if priority else []) + (
+        [f'cpu_dma_latency {latency} us'] if latency >= 0 else [])
+    if tuning:
+        runs['tuned'] = ([script, 'relay', str(priority), str(latency)],
+                         [*node_args, '-p', f'thread_priority:={priority}',
+                          '-p', f'cpu_dma_latency:={latency}'])
+    results = {'rate_hz': args.rate, 'seconds': args.seconds,
+               'tuning': ', '.join(tuning) or 'none'}
     print(f'node benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
           'from another process')
+    titles = {'normal': "the node's defaults (normal scheduling, no CPU latency request)",
+              'tuned': f"real-time tuned ({', '.join(tuning)}) relay and node"}
     for name, (relay_args, server_args) in runs.items():
         rows = (measure(relay_args, args.rate, args.seconds, full_output=False),
                 measure(server_args, args.rate, args.seconds, full_output=args.all_outputs))
         results[name] = dict(zip(('relay', 'dynamics'), rows))
-        _table(f'{name.replace("_", " ")} scheduling of relay and node (load and receiver: '
-               'normal)', rows, args.rate)
-    if refusal is not None:
-        print(f'\nno SCHED_FIFO run: {refusal}')
+        _table(f'{titles[name]} (load and receiver: normal)', rows, args.rate)
+    for refused in refusals:
+        print(f'\nnot tuned: {refused}')
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(results, indent=2) + '\n')
 
@@ -322,6 +346,6 @@ if __name__ == '__main__':
         publish(float(sys.argv[2]), float(sys.argv[3]), start_delay=1.0,
                 warmup=float(sys.argv[4]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
-        relay(int(sys.argv[2]))
+        relay(int(sys.argv[2]), int(sys.argv[3]))
     else:
         main()

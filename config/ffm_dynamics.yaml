@@ -30,3 +30,7 @@
     # SCHED_FIFO priority (1-99) of all the node's threads, for a low latency tail on a loaded
     # machine; needs CAP_SYS_NICE or an rtprio limit, else a warning. 0 = normal scheduling.
     thread_priority: 0
+    # CPU wake-up latency [us] requested of the whole machine while the node runs (PM QoS,
+    # /dev/cpu_dma_latency; needs root, else a warning): 0 keeps idle CPUs polling, which
+    # halves the node's latency tail on a VM and draws more power. -1 = no request.
+    cpu_dma_latency: -1

@@ -12,6 +12,8 @@ from helpers.node_driver import (PROBE_JOINTS, PROBE_Q, PROBE_V, NodeDriver,
 from helpers.processes import Process, may_use_sched_fifo
 from helpers.robot_io import joint_state, odometry
 
+from ffm_dynamics.realtime import CPU_DMA_LATENCY
+
 BAD = [
     (["-p", "sigma_c3:=0.5"], "'sigma_c2'", "sigma_c3"),
     (["-p", "lambda_j:=0.0"], "'lambda_j'", "> 0"),
@@ -25,6 +27,7 @@ BAD = [
     (["-p", "sigma_c2:=1"], "'sigma_c2'", "DOUBLE"),
     (["-p", "stale_timeout:=0.0"], "'stale_timeout'", "out of range"),
     (["-p", "thread_priority:=120"], "'thread_priority'", "out of range"),
+    (["-p", "cpu_dma_latency:=-2"], "'cpu_dma_latency'", "out of range"),
 ]
 
 
@@ -101,3 +104,32 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
     else:
         assert scheduling.startswith("normal (thread_priority 7: SCHED_FIFO 7 refused")
         assert policies == {os.SCHED_OTHER}
+
+
+def test_cpu_dma_latency_is_held_while_the_node_runs_or_says_why_not():
+    driver = NodeDriver("-p", "cpu_dma_latency:=0", "-p", "diagnostics_period:=0.2")
+    try:
+        status = driver.diagnostics_after(0)
+        latency = {kv.key: kv.value for kv in status.values}["cpu_dma_latency"]
+        pid = driver.process.popen.pid
+        held = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
+    finally:
+        driver.close()
+    if os.access(CPU_DMA_LATENCY, os.W_OK):
+        assert latency == "0 us"
+        assert CPU_DMA_LATENCY in held
+    else:
+        assert latency.startswith(f"no request (cpu_dma_latency 0: {CPU_DMA_LATENCY} refused")
+        assert CPU_DMA_LATENCY not in held
+
+
+def test_by_default_the_node_makes_no_cpu_latency_request():
+    driver = NodeDriver("-p", "diagnostics_period:=0.2")
+    try:
+        status = driver.diagnostics_after(0)
+        pid = driver.process.popen.pid
+        held = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
+    finally:
+        driver.close()
+    assert {kv.key: kv.value for kv in status.values}["cpu_dma_latency"] == "no request"
+    assert CPU_DMA_LATENCY not in held

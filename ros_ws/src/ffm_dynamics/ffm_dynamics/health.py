@@ -27,6 +27,8 @@ class Health:
         self.last_reject = ''
         #: How the process is scheduled, set by the node's main (``thread_priority``).
         self.scheduling = 'normal'
+        #: The CPU latency request in force, set by the node's main (``cpu_dma_latency``).
+        self.cpu_dma_latency = 'no request'
         self._window = Counter()
         self._window_start_ns = start_ns
 
@@ -67,6 +69,7 @@ class Health:
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
             ('scheduling', self.scheduling),
+            ('cpu_dma_latency', self.cpu_dma_latency),
         ]
         values += [(f'rejected.{reason}', str(count))
                    for reason, count in sorted(self.rejected.items())]

@@ -35,7 +35,7 @@ from .core import ParameterError as CoreParameterError
 from .health import Health
 from .pairing import InputPairing
 from . import stopping
-from .realtime import set_fifo_priority
+from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import spin_until_stopped, spin_with_fast_inputs
 from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
                      declare_robot_parameters, load_robot_from_parameters,
@@ -209,6 +209,22 @@ def _schedule(node):
         node.get_logger().info(f'all threads under SCHED_FIFO at priority {priority}')
 
 
+def _request_latency(node):
+    """Apply ``cpu_dma_latency``; return the request to hold while the node runs, or None."""
+    latency = node.params.cpu_dma_latency
+    if latency < 0:
+        return None
+    request, refused = request_cpu_dma_latency(latency)
+    if refused:
+        node.health.cpu_dma_latency = f'no request (cpu_dma_latency {latency}: {refused})'
+        node.get_logger().warning(f'cpu_dma_latency {latency}: {refused}; CPUs keep the '
+                                  "machine's idle states")
+    else:
+        node.health.cpu_dma_latency = f'{latency} us'
+        node.get_logger().info(f'CPU wake-up latency held at {latency} us while the node runs')
+    return request
+
+
 def main(args=None):
     """``ros2 run ffm_dynamics dynamics_node``: exit 2 with one line for a bad parameter."""
     stop = stopping.init(args=args)
@@ -219,6 +235,7 @@ def main(args=None):
         rclpy.try_shutdown()
         sys.exit(2)
     _schedule(node)
+    latency_request = _request_latency(node)
     # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
     # collector, whose full passes over them would otherwise stall a tick for milliseconds.
     gc.freeze()
@@ -228,6 +245,8 @@ def main(args=None):
         else:
             spin_until_stopped(node, stop)
     finally:
+        if latency_request is not None:
+            latency_request.close()
         node.destroy_node()
         rclpy.try_shutdown()
 

@@ -101,6 +101,10 @@ DYNAMICS_PARAMETERS = (
     ('thread_priority', 0, I, "SCHED_FIFO priority of all the node's threads, 1 to 99 (needs "
      'CAP_SYS_NICE or an rtprio limit; refused: a warning, normal scheduling); 0 = normal '
      'scheduling', {'lo': 0, 'hi': 99}),
+    ('cpu_dma_latency', -1, I, 'CPU wake-up latency [us] requested of the whole machine '
+     '(PM QoS, /dev/cpu_dma_latency) while the node runs; 0 = idle CPUs poll: the lowest '
+     'latency, more power (needs root; refused: a warning); -1 = no request',
+     {'lo': -1, 'hi': 1_000_000_000}),
 )
 
 THRESHOLD_NAMES = ('sigma_c2', 'sigma_c3', 'lambda_j', 'hysteresis')
@@ -212,6 +216,7 @@ class DynamicsParameters:
     diagnostics_period: float
     world_frame: str
     thread_priority: int
+    cpu_dma_latency: int
 
     @property
     def thresholds(self):
