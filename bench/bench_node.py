@@ -14,10 +14,12 @@ empty Conditioning and does no math: the ratios below say what the dynamics cost
 rclpy and DDS on this machine.
 
 Both servers run twice: with the node's defaults, then real-time tuned where this machine
-allows it: their threads under SCHED_FIFO at ``--priority`` (the node's ``thread_priority``)
-and the machine's CPU wake-up latency held at ``--cpu-latency`` us while the server runs (its
-``cpu_dma_latency``; on an idle VM CPU this matters most). The relay is tuned the same way;
-the load and the receiver keep normal scheduling throughout.
+allows it: the machine's CPU wake-up latency held at ``--cpu-latency`` us while the server
+runs (the node's ``cpu_dma_latency``; a CPU woken from idle is slow to wake and then runs
+the tick from cold caches), and, given ``--priority``, the server's threads under SCHED_FIFO
+(its ``thread_priority``; not by default: with the load and the receiver at normal priority,
+which they keep throughout, a server under SCHED_FIFO can hold them off and so lengthen its
+own measured tail). The relay is tuned the same way.
 Writes bench/results/node.json (``--results``).
 """
 
@@ -299,9 +301,9 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rate', type=float, default=1000.0, help='input rate [Hz]')
     parser.add_argument('--seconds', type=float, default=10.0, help='load duration [s]')
-    parser.add_argument('--priority', type=int, default=50,
-                        help='SCHED_FIFO priority of the tuned run (1-99); 0 = normal '
-                        'scheduling there too')
+    parser.add_argument('--priority', type=int, default=0,
+                        help='SCHED_FIFO priority of the tuned run (1-99); 0 (default) = '
+                        'normal scheduling there too')
     parser.add_argument('--cpu-latency', type=int, default=0,
                         help='CPU wake-up latency [us] held in the tuned run; -1 = no request')
     parser.add_argument('--all-outputs', action='store_true',
