@@ -5,13 +5,13 @@
 Three processes: a load publisher (base_state then joint_states at ``--rate``, both stamped
 with the time just before the pair is published), the node under test, and this one, which
 receives the node's ``~/conditioning`` (and the two other outputs) and takes latency on
-``~/conditioning`` as receipt time minus stamp (one host, one clock). The load runs one second
-of warm-up before the ``--seconds`` measured; stalled, it drops the slots it missed instead of
-catching up in a burst (reported). Load and receiver are kept light (messages refilled, raw
-subscriptions on the node's own lean loop), since on two cores every instrument competes with
-the node. The baseline is a relay served the same way that answers each joint state with an
-empty Conditioning and does no math: the ratios below say what the dynamics cost on top of
-rclpy and DDS on this machine.
+``~/conditioning`` as receipt time minus stamp (one host, one clock). The load runs
+``WARMUP`` seconds of warm-up before the ``--seconds`` measured; stalled, it drops the slots
+it missed instead of catching up in a burst (reported). Load and receiver are kept light
+(messages refilled, raw subscriptions on the node's own lean loop), since on two cores every
+instrument competes with the node. The baseline is a relay served the same way that answers
+each joint state with an empty Conditioning and does no math: the ratios below say what the
+dynamics cost on top of rclpy and DDS on this machine.
 
 Both servers run twice: with the node's defaults, then real-time tuned where this machine
 allows it: the machine's CPU wake-up latency held at ``--cpu-latency`` us while the server
@@ -49,7 +49,11 @@ from ffm_dynamics.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.spin import spin_with_fast_inputs
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
-WARMUP = 1.0  # [s] of load before the measured window
+# [s] of load before the measured window. Some 1.5 s after the load's first message, Fast DDS
+# now and then holds deliveries for a third of a second, once (5 times in some 70 runs; at
+# 1.3 to 1.7 s where timed, never later; perhaps its SHM port health check, eProsima/Fast-DDS
+# issue 6535, by the 333 ms): a start-up transient, which the window is to leave out.
+WARMUP = 3.0
 LINGER = 1.0  # [s] the load stays after its last message
 # [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the
 # slots it missed rather than send them in a burst that a steady source would never make.
@@ -184,7 +188,8 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
     """Run the load against one server; return its figures. Both children end in any case.
 
     Only the outputs of joint states after the first ``warmup`` seconds count (the first
-    ones may meet a reliable match still being completed). ``largest_gap_ms`` is the longest
+    ones meet the start-up of DDS: a reliable match still being completed, the one-off hold
+    described at ``WARMUP``). ``largest_gap_ms`` is the longest
     time between the stamps of two consecutive outputs counted, ``gap_at_s`` where it began.
     """
     server = _child(server_args)
