@@ -67,19 +67,25 @@ def spin_with_fast_inputs(node, subscriptions, stop, wake_on=None):
             handles.enter_context(context.handle)
             for sub in subscriptions:
                 handles.enter_context(sub.handle)
-            while context.ok() and not stop.requested:
-                # The node's other entities, gathered afresh after each executor pass (only a
-                # callback, run there, can add one).
-                with _WaitSet(node, subscriptions, wake_on) as wait_set:
-                    next_full = time.monotonic() + FULL_SERVICE_PERIOD
-                    while context.ok() and not stop.requested:
-                        others_ready = wait_set.wait(timeout_ns)
-                        _take_all(subscriptions)
-                        if others_ready or time.monotonic() >= next_full:
-                            break
+            while _serve_until_executor_due(node, subscriptions, wake_on, stop, timeout_ns):
                 executor.spin_once(timeout_sec=0.0)
     finally:
         executor.shutdown()
+
+
+def _serve_until_executor_due(node, subscriptions, wake_on, stop, timeout_ns):
+    """Serve the fast subscriptions until the executor is due (True) or ``stop`` or a context
+    shutdown (False). The node's other entities are gathered afresh on each call: only a
+    callback, run by the executor in between, can add one."""
+    context = node.context
+    with _WaitSet(node, subscriptions, wake_on) as wait_set:
+        next_full = time.monotonic() + FULL_SERVICE_PERIOD
+        while context.ok() and not stop.requested:
+            others_ready = wait_set.wait(timeout_ns)
+            _take_all(subscriptions)
+            if others_ready or time.monotonic() >= next_full:
+                return True
+    return False
 
 
 class _WaitSet:
