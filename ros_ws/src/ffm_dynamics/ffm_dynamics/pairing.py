@@ -34,8 +34,9 @@ from .core import InvalidStateError, state_from_ros
 
 __all__ = ['BASE_HISTORY', 'InputError', 'InputPairing', 'InvalidStateError']
 
-#: Base states kept for pairing [messages]: 50 ms of a 1 kHz base state, more than a late
-#: node lags before its best-effort input queues (depth 10) overflow anyway.
+#: Base states kept for pairing [messages]: 50 ms of a 1 kHz base state. However late the
+#: node, it takes base and joint states alternately in their order of arrival
+#: (:mod:`ffm_dynamics.spin`), so a joint state's base state is among the last few taken.
 BASE_HISTORY = 50
 
 
