@@ -2,7 +2,8 @@
 
 A served node (fast subscriptions, a timer, a parameter service) runs the loop on a thread of
 this process; a second context, the test's, publishes and calls the service. The executor
-pass the loop hands the node to is counted by wrapping the real ``spin_once``.
+pass the loop hands the node to is counted by wrapping the real ``spin_once``. Last, the
+dynamics node itself, as its own process, served by the loop.
 """
 
 import threading
@@ -13,11 +14,13 @@ import rclpy
 from rcl_interfaces.srv import SetParameters
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Int64
 
 from ffm_dynamics import spin
+from ffm_dynamics_msgs.msg import Conditioning
 from helpers.listener import Listener
+from helpers.node_driver import NodeDriver
 
 RELIABLE_ALL = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
 MESSAGES = 500
@@ -132,3 +135,20 @@ def test_timers_and_parameter_services_are_served_while_inputs_flow(served, peer
     peer.spin_until(answered_and_timed, 20.0, 'the parameter answer and two timer calls')
     assert future.result().results[0].successful
     assert node.get_parameter('gain').value == 2.5
+
+
+def test_the_node_reports_a_subscriber_whose_qos_its_output_cannot_offer():
+    """QoS events reach the node through waitables, which the lean loop leaves to the
+    executor (its passes for the timers, and every FULL_SERVICE_PERIOD): an incompatible
+    subscriber is still logged by the node, as rclpy's default event handler does."""
+    driver = NodeDriver()
+    try:
+        driver.listener.node.create_subscription(
+            Conditioning, driver.topics['conditioning'], lambda msg: None,
+            QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                       durability=DurabilityPolicy.TRANSIENT_LOCAL))
+        driver.listener.spin_until(lambda: 'incompatible' in driver.process.output.lower(),
+                                   20.0, 'the node to log the incompatible QoS')
+    finally:
+        driver.close()
+    assert 'DURABILITY' in driver.process.output
