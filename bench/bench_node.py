@@ -142,13 +142,9 @@ def relay(priority, cpu_latency):
     inputs = (node.create_subscription(Odometry, 'base_state', _drop, INPUT_QOS, raw=True),
               node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS,
                                        raw=True))
-    if priority and (refused := set_fifo_priority(priority)):
-        sys.exit(f'relay: {refused}')
-    latency_request = None
-    if cpu_latency >= 0:
-        latency_request, refused = request_cpu_dma_latency(cpu_latency)
-        if refused:
-            sys.exit(f'relay: {refused}')
+    latency_request, refusals = _tune(priority, cpu_latency)
+    if refusals:
+        sys.exit(f'relay: {"; ".join(refusals)}')
     gc.freeze()
     try:
         spin_with_fast_inputs(node, inputs, stop, wake_on=inputs[1:])
@@ -271,13 +267,25 @@ def _receive(context, server, rate, seconds, full_output, start_load):
     return load, latencies
 
 
-def _refusal(call):
-    """None when this machine lets a process make ``call`` (of ffm_dynamics.realtime, which
-    returns a refusal or None, or a pair whose second item is one), else why not."""
-    probe = subprocess.run([sys.executable, '-c', 'import sys; from ffm_dynamics import '
-                            f'realtime; r = realtime.{call}; r = r[1] if isinstance(r, tuple) '
-                            'else r; sys.exit(r) if r else None'], capture_output=True,
-                           text=True)
+def _tune(priority, cpu_latency):
+    """Tune this process as the node's ``thread_priority`` (``priority`` > 0) and
+    ``cpu_dma_latency`` (``cpu_latency`` >= 0) do; return the latency request to hold (or
+    None) and the refusals."""
+    refusals = []
+    if priority and (refused := set_fifo_priority(priority)):
+        refusals.append(refused)
+    request = None
+    if cpu_latency >= 0:
+        request, refused = request_cpu_dma_latency(cpu_latency)
+        if refused:
+            refusals.append(refused)
+    return request, refusals
+
+
+def _refusal(priority, cpu_latency):
+    """None when this machine lets a process be tuned so (see :func:`_tune`), else why not."""
+    probe = subprocess.run([sys.executable, __file__, 'probe', str(priority), str(cpu_latency)],
+                           capture_output=True, text=True)
     return probe.stderr.strip() if probe.returncode else None
 
 
@@ -321,9 +329,9 @@ def main():
     node_args = ['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)]
     runs = {'normal': ([script, 'relay', '0', '-1'], node_args)}
     priority, latency, refusals = args.priority, args.cpu_latency, []
-    if priority and (refused := _refusal(f'set_fifo_priority({priority})')):
+    if priority and (refused := _refusal(priority, -1)):
         priority, refusals = 0, refusals + [refused]
-    if latency >= 0 and (refused := _refusal(f'request_cpu_dma_latency({latency})')):
+    if latency >= 0 and (refused := _refusal(0, latency)):
         latency, refusals = -1, refusals + [refused]
     tuning = ([f'SCHED_FIFO {priority}'] if priority else []) + (
         [f'cpu_dma_latency {latency} us'] if latency >= 0 else [])
@@ -354,5 +362,7 @@ if __name__ == '__main__':
                 warmup=float(sys.argv[4]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
         relay(int(sys.argv[2]), int(sys.argv[3]))
+    elif len(sys.argv) > 1 and sys.argv[1] == 'probe':
+        sys.exit('; '.join(_tune(int(sys.argv[2]), int(sys.argv[3]))[1]) or None)
     else:
         main()

@@ -87,17 +87,31 @@ def test_timer_mode_ticks_at_its_rate_on_the_latest_joint_state():
         driver.close()
 
 
-def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
-    driver = NodeDriver("-p", "thread_priority:=7", "-p", "diagnostics_period:=0.2")
+def _tuning_of_running_node(key, inspect, *ros_args):
+    """Start the node with ``ros_args``; return its ``/diagnostics`` value under ``key`` and
+    ``inspect(pid)``, both taken while it runs."""
+    driver = NodeDriver(*ros_args, "-p", "diagnostics_period:=0.2")
     try:
         status = driver.diagnostics_after(0)
-        scheduling = {kv.key: kv.value for kv in status.values}["scheduling"]
-        pid = driver.process.popen.pid
-        threads = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
-        policies = {os.sched_getscheduler(t) for t in threads}
-        priorities = {os.sched_getparam(t).sched_priority for t in threads}
+        return ({kv.key: kv.value for kv in status.values}[key],
+                inspect(driver.process.popen.pid))
     finally:
         driver.close()
+
+
+def _thread_policies(pid):
+    threads = [int(t) for t in os.listdir(f"/proc/{pid}/task")]
+    return ({os.sched_getscheduler(t) for t in threads},
+            {os.sched_getparam(t).sched_priority for t in threads})
+
+
+def _open_files(pid):
+    return [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
+
+
+def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
+    scheduling, (policies, priorities) = _tuning_of_running_node(
+        "scheduling", _thread_policies, "-p", "thread_priority:=7")
     if may_use_sched_fifo():
         assert scheduling == "SCHED_FIFO 7"
         assert policies == {os.SCHED_FIFO} and priorities == {7}, (policies, priorities)
@@ -107,14 +121,8 @@ def test_thread_priority_puts_every_thread_under_sched_fifo_or_says_why_not():
 
 
 def test_cpu_dma_latency_is_held_while_the_node_runs_or_says_why_not():
-    driver = NodeDriver("-p", "cpu_dma_latency:=0", "-p", "diagnostics_period:=0.2")
-    try:
-        status = driver.diagnostics_after(0)
-        latency = {kv.key: kv.value for kv in status.values}["cpu_dma_latency"]
-        pid = driver.process.popen.pid
-        held = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
-    finally:
-        driver.close()
+    latency, held = _tuning_of_running_node("cpu_dma_latency", _open_files,
+                                            "-p", "cpu_dma_latency:=0")
     if os.access(CPU_DMA_LATENCY, os.W_OK):
         assert latency == "0 us"
         assert CPU_DMA_LATENCY in held
@@ -124,12 +132,6 @@ def test_cpu_dma_latency_is_held_while_the_node_runs_or_says_why_not():
 
 
 def test_by_default_the_node_makes_no_cpu_latency_request():
-    driver = NodeDriver("-p", "diagnostics_period:=0.2")
-    try:
-        status = driver.diagnostics_after(0)
-        pid = driver.process.popen.pid
-        held = [os.readlink(f"/proc/{pid}/fd/{fd}") for fd in os.listdir(f"/proc/{pid}/fd")]
-    finally:
-        driver.close()
-    assert {kv.key: kv.value for kv in status.values}["cpu_dma_latency"] == "no request"
+    latency, held = _tuning_of_running_node("cpu_dma_latency", _open_files)
+    assert latency == "no request"
     assert CPU_DMA_LATENCY not in held

@@ -25,10 +25,9 @@ class Health:
         self.last_tier = None
         self.last_sigma_g = float('nan')
         self.last_reject = ''
-        #: How the process is scheduled, set by the node's main (``thread_priority``).
-        self.scheduling = 'normal'
-        #: The CPU latency request in force, set by the node's main (``cpu_dma_latency``).
-        self.cpu_dma_latency = 'no request'
+        #: The real-time tuning in force, set by the node's main: how the process is
+        #: scheduled (``thread_priority``) and the CPU latency request (``cpu_dma_latency``).
+        self.tuning = {'scheduling': 'normal', 'cpu_dma_latency': 'no request'}
         self._window = Counter()
         self._window_start_ns = start_ns
 
@@ -68,8 +67,7 @@ class Health:
             ('tick_rate_hz', f'{rate("ticks"):.1f}'),
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
-            ('scheduling', self.scheduling),
-            ('cpu_dma_latency', self.cpu_dma_latency),
+            *self.tuning.items(),
         ]
         values += [(f'rejected.{reason}', str(count))
                    for reason, count in sorted(self.rejected.items())]

@@ -196,35 +196,31 @@ class DynamicsNode(Node):
         self._pub_diagnostics.publish(self.health.report(now.nanoseconds, now.to_msg()))
 
 
-def _schedule(node):
-    """Apply ``thread_priority`` to the whole process (its DDS threads exist by now)."""
-    priority = node.params.thread_priority
-    if not priority:
-        return
-    refused = set_fifo_priority(priority)
-    if refused:
-        node.health.scheduling = f'normal (thread_priority {priority}: {refused})'
-        node.get_logger().warning(f'thread_priority {priority}: {refused}; '
-                                  'running with normal scheduling')
-    else:
-        node.health.scheduling = f'SCHED_FIFO {priority}'
-        node.get_logger().info(f'all threads under SCHED_FIFO at priority {priority}')
-
-
-def _request_latency(node):
-    """Apply ``cpu_dma_latency``; return the request to hold while the node runs, or None."""
-    latency = node.params.cpu_dma_latency
+def _tune(node):
+    """Apply ``thread_priority`` to the whole process (its DDS threads exist by now) and
+    ``cpu_dma_latency``; return the latency request to hold while the node runs, or None."""
+    priority, latency = node.params.thread_priority, node.params.cpu_dma_latency
+    if priority:
+        _report(node, 'scheduling', f'thread_priority {priority}', set_fifo_priority(priority),
+                f'SCHED_FIFO {priority}', f'all threads under SCHED_FIFO at priority {priority}',
+                'normal', 'running with normal scheduling')
     if latency < 0:
         return None
     request, refused = request_cpu_dma_latency(latency)
-    if refused:
-        node.health.cpu_dma_latency = f'no request (cpu_dma_latency {latency}: {refused})'
-        node.get_logger().warning(f'cpu_dma_latency {latency}: {refused}; CPUs keep the '
-                                  "machine's idle states")
-    else:
-        node.health.cpu_dma_latency = f'{latency} us'
-        node.get_logger().info(f'CPU wake-up latency held at {latency} us while the node runs')
+    _report(node, 'cpu_dma_latency', f'cpu_dma_latency {latency}', refused, f'{latency} us',
+            f'CPU wake-up latency held at {latency} us while the node runs', 'no request',
+            "CPUs keep the machine's idle states")
     return request
+
+
+def _report(node, key, asked, refused, granted, granted_log, fallback, fallback_log):
+    """Show a tuning's outcome under ``key`` in ``/diagnostics`` and log it."""
+    if refused:
+        node.health.tuning[key] = f'{fallback} ({asked}: {refused})'
+        node.get_logger().warning(f'{asked}: {refused}; {fallback_log}')
+    else:
+        node.health.tuning[key] = granted
+        node.get_logger().info(granted_log)
 
 
 def main(args=None):
@@ -236,8 +232,7 @@ def main(args=None):
         print(f'dynamics_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(2)
-    _schedule(node)
-    latency_request = _request_latency(node)
+    latency_request = _tune(node)
     # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
     # collector, whose full passes over them would otherwise stall a tick for milliseconds.
     gc.freeze()

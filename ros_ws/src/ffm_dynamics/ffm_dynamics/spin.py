@@ -39,6 +39,7 @@ SERVICE_PERIOD = 0.01
 #: Longest time [s] between two executor passes of :func:`spin_with_fast_inputs`: what its own
 #: wait set leaves out (guard conditions, waitables such as QoS event handlers) waits that long.
 FULL_SERVICE_PERIOD = 0.5
+_SERVICE_PERIOD_NS = int(SERVICE_PERIOD * 1e9)
 
 
 def spin_until_stopped(node, stop):
@@ -61,19 +62,18 @@ def spin_with_fast_inputs(node, subscriptions, stop, wake_on=None):
     context = node.context
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    timeout_ns = int(SERVICE_PERIOD * 1e9)
     try:
         with ExitStack() as handles:
             handles.enter_context(context.handle)
             for sub in subscriptions:
                 handles.enter_context(sub.handle)
-            while _serve_until_executor_due(node, subscriptions, wake_on, stop, timeout_ns):
+            while _serve_until_executor_due(node, subscriptions, wake_on, stop):
                 executor.spin_once(timeout_sec=0.0)
     finally:
         executor.shutdown()
 
 
-def _serve_until_executor_due(node, subscriptions, wake_on, stop, timeout_ns):
+def _serve_until_executor_due(node, subscriptions, wake_on, stop):
     """Serve the fast subscriptions until the executor is due (True) or ``stop`` or a context
     shutdown (False). The node's other entities are gathered afresh on each call: only a
     callback, run by the executor in between, can add one."""
@@ -81,7 +81,7 @@ def _serve_until_executor_due(node, subscriptions, wake_on, stop, timeout_ns):
     with _WaitSet(node, subscriptions, wake_on) as wait_set:
         next_full = time.monotonic() + FULL_SERVICE_PERIOD
         while context.ok() and not stop.requested:
-            others_ready = wait_set.wait(timeout_ns)
+            others_ready = wait_set.wait(_SERVICE_PERIOD_NS)
             _take_all(subscriptions)
             if others_ready or time.monotonic() >= next_full:
                 return True
@@ -94,23 +94,19 @@ class _WaitSet:
 
     def __init__(self, node, fast, wake_on):
         fast = set(fast)
-        self._subs = [*wake_on, *(s for s in node.subscriptions if s not in fast)]
-        self._timers = list(node.timers)
-        self._clients = list(node.clients)
-        self._services = list(node.services)
-        self._wake_count = len(wake_on)
+        others = [s.handle for s in node.subscriptions if s not in fast]
+        self._subs = [s.handle for s in wake_on] + others
+        self._others = others
+        self._timers = [t.handle for t in node.timers]
+        self._clients = [c.handle for c in node.clients]
+        self._services = [s.handle for s in node.services]
         self._context = node.context
         self._handles = ExitStack()
 
     def __enter__(self):
-        entities = (*self._subs, *self._timers, *self._clients, *self._services)
-        for entity in entities:
-            self._handles.enter_context(entity.handle)
-        self._sub_handles = [s.handle for s in self._subs]
-        self._other_subs = {s.handle.pointer for s in self._subs[self._wake_count:]}
-        self._timer_handles = [t.handle for t in self._timers]
-        self._client_handles = [c.handle for c in self._clients]
-        self._service_handles = [s.handle for s in self._services]
+        for handle in (*self._subs, *self._timers, *self._clients, *self._services):
+            self._handles.enter_context(handle)
+        self._other_pointers = {handle.pointer for handle in self._others}
         self._wait_set = _rclpy.WaitSet(len(self._subs), 0, len(self._timers),
                                         len(self._clients), len(self._services), 0,
                                         self._context.handle)
@@ -125,24 +121,29 @@ class _WaitSet:
         node's other entities is ready for the executor."""
         wait_set = self._wait_set
         wait_set.clear_entities()
-        for handle in self._sub_handles:
+        for handle in self._subs:
             wait_set.add_subscription(handle)
-        for handle in self._timer_handles:
+        for handle in self._timers:
             wait_set.add_timer(handle)
-        for handle in self._client_handles:
+        for handle in self._clients:
             wait_set.add_client(handle)
-        for handle in self._service_handles:
+        for handle in self._services:
             wait_set.add_service(handle)
         wait_set.wait(timeout_ns)
-        if self._other_subs and not self._other_subs.isdisjoint(
+        # Per tick: only the kinds the node has are asked for.
+        if self._other_pointers and not self._other_pointers.isdisjoint(
                 wait_set.get_ready_entities('subscription')):
             return True
-        if wait_set.get_ready_entities('service') or wait_set.get_ready_entities('client'):
+        if self._services and wait_set.get_ready_entities('service'):
             return True
+        if self._clients and wait_set.get_ready_entities('client'):
+            return True
+        if not self._timers:
+            return False
         # rcl may report a cancelled timer; the executor runs only one that is ready.
         ready = wait_set.get_ready_entities('timer')
         return bool(ready) and any(h.pointer in ready and h.is_timer_ready()
-                                   for h in self._timer_handles)
+                                   for h in self._timers)
 
 
 def _take_all(subscriptions):
