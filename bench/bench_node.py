@@ -42,8 +42,9 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics import stopping
-from ffm_dynamics.conversions import (joint_state_msg, odometry_msg, stamp_from_ns,
-                                      stamp_ns_from_cdr)
+from ffm_dynamics.cdr import stamp_ns_from_cdr
+from ffm_dynamics.stamps import stamp_from_ns
+from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
 from ffm_dynamics.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.spin import spin_with_fast_inputs

@@ -9,7 +9,7 @@
     urdf_path: ""
     robot_description: ""
     ee_frame: ""              # '' = the robot's default (panda: panda_hand_tcp)
-    # locked_joints: unset = the robot's default (panda: the two fingers); [""] = none.
+    locked_joints: [default]  # [default] = the robot's default (panda: the two fingers); [none] = none
     base_mass: 100.0          # [kg] bus replacing the base link; 0 = the URDF's own base
     base_com: [0.0, 0.0, 0.0] # [m] bus CoM in the base frame
     base_inertia: [10.0, 10.0, 10.0]  # [kg m^2] about the bus CoM, diagonal (3) or 3x3 (9)

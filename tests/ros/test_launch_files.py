@@ -13,14 +13,14 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
-from ffm_dynamics.params import DYNAMICS_PARAMETERS, ROBOT_PARAMETERS
-from ffm_dynamics.sim_node import PARAMETERS as SIM_PARAMETERS
+from ffm_dynamics.params import DYNAMICS_NODE_PARAMETERS
+from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
 
 SOURCE = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "ffm_dynamics" / "launch"
 LAUNCH_FILES = sorted(SOURCE.glob("*.launch.py"))
 DECLARED = {
-    "dynamics_node": {row[0] for row in ROBOT_PARAMETERS + DYNAMICS_PARAMETERS},
-    "sim_node": {row[0] for row in ROBOT_PARAMETERS + SIM_PARAMETERS},
+    "dynamics_node": {spec.name for spec in DYNAMICS_NODE_PARAMETERS},
+    "sim_node": {spec.name for spec in SIM_NODE_PARAMETERS},
 }
 
 

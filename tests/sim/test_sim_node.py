@@ -19,7 +19,7 @@ from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ffm_dynamics.conversions import stamp_to_ns  # noqa: E402
+from ffm_dynamics.stamps import stamp_to_ns  # noqa: E402
 from ffm_dynamics.core import state_from_ros  # noqa: E402
 
 RATE = 500.0
@@ -122,7 +122,7 @@ def test_stops_by_itself_after_its_duration():
 @pytest.mark.parametrize('param, needle', [
     ('robot:=nope', "parameter 'robot': value 'nope'"),
     ('home:=[0.0, 1.0]', 'home has 2 values'),
-    ('integrator:=leapfrog', "integrator='leapfrog'"),
+    ('integrator:=leapfrog', "parameter 'integrator': value 'leapfrog'"),
 ])
 def test_a_bad_parameter_stops_start_up_with_one_line(param, needle):
     sim = start_sim(param)

@@ -24,7 +24,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from . import stopping
 from .core import Tier
-from .conversions import stamp_to_ns
+from .stamps import stamp_to_ns
 from .plots import save_plots
 
 __all__ = ['main']

@@ -1,30 +1,52 @@
-"""The dynamics node's health: counts, rates and the ``/diagnostics`` status built from them.
+"""The dynamics session's health: counts, rates and the status built from them; no ROS here.
 
-Levels: OK; WARN when the damped tier is in force or an input was stale or rejected since the
-last report; ERROR when the frozen tier is in force or no input arrived since the last
-report. Rates are messages per second over the period since the last report.
+Levels: OK; WARN while waiting for the first base state, when the damped tier is in force or
+an input was stale or rejected since the last report; ERROR when the frozen tier is in force
+or no input arrived since the last report. Rates are messages per second over the period
+since the last report. :mod:`ffm_dynamics.diagnostics` turns a report into ``/diagnostics``.
 """
 
 from collections import Counter
-
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from dataclasses import dataclass
+from enum import IntEnum
 
 from .core import Tier
 
-__all__ = ['Health']
+__all__ = ['Health', 'HealthReport', 'Level']
+
+
+class Level(IntEnum):
+    """Severity of a report; the values of ``diagnostic_msgs/DiagnosticStatus`` levels."""
+
+    OK = 0
+    WARN = 1
+    ERROR = 2
+
+
+@dataclass(frozen=True)
+class HealthReport:
+    """The status of one reporting period."""
+
+    level: Level
+    message: str
+    values: tuple
+    """``(key, value)`` string pairs, in a fixed order then ``rejected.*`` by reason."""
 
 
 class Health:
-    """Counters the node updates on every message, turned into a ``DiagnosticArray``."""
+    """Counters the session updates on every message, turned into a :class:`HealthReport`."""
 
-    def __init__(self, name: str, hardware_id: str, start_ns: int):
-        self.name = name
-        self.hardware_id = hardware_id
+    def __init__(self, start_ns: int):
         self.rejected = Counter()
+        """Rejected inputs by reason since the start (``numerical_failure`` included)."""
         self.ticks = 0
         self.last_tier = None
         self.last_sigma_g = float('nan')
         self.last_reject = ''
+        self.waiting_for = ''
+        """The input the session waits for before it can tick ('' when none)."""
+        self.waited = 0
+        """Joint states that came while waiting (not rejections: nothing was wrong)."""
         #: The real-time tuning in force, set by the node's main: how the process is
         #: scheduled (``thread_priority``) and the CPU latency request (``cpu_dma_latency``).
         self.tuning = {'scheduling': 'normal', 'cpu_dma_latency': 'no request'}
@@ -36,21 +58,28 @@ class Health:
         self._window[what] += 1
 
     def ticked(self, tick):
+        """Count a tick of the core and keep its tier and sigma_G."""
         self.ticks += 1
         self._window['ticks'] += 1
         self.last_tier = tick.tier
         self.last_sigma_g = tick.sigma_g
 
     def published(self):
+        """Count a tick whose outputs went out."""
         self._window['outputs'] += 1
 
     def reject(self, reason: str, detail: str):
+        """Count an input refused for ``reason`` (a counter name)."""
         self.rejected[reason] += 1
         self._window['rejected'] += 1
         self.last_reject = f'{reason}: {detail}'
 
-    def report(self, now_ns: int, stamp) -> DiagnosticArray:
-        """The ``/diagnostics`` message for the period since the last report; restart it."""
+    def wait(self):
+        """Count a joint state that came before the input waited for."""
+        self.waited += 1
+
+    def report(self, now_ns: int) -> HealthReport:
+        """The report for the period since the last one; restart the period."""
         elapsed = (now_ns - self._window_start_ns) * 1e-9
         window, self._window, self._window_start_ns = self._window, Counter(), now_ns
 
@@ -67,30 +96,29 @@ class Health:
             ('tick_rate_hz', f'{rate("ticks"):.1f}'),
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
+            ('waiting_for', self.waiting_for or 'nothing'),
+            ('joint_states_before_base_state', str(self.waited)),
             *self.tuning.items(),
         ]
         values += [(f'rejected.{reason}', str(count))
                    for reason, count in sorted(self.rejected.items())]
         if self.last_reject:
             values.append(('last_rejected', self.last_reject))
-        status = DiagnosticStatus(
-            level=level, name=self.name, message=message, hardware_id=self.hardware_id,
-            values=[KeyValue(key=k, value=v) for k, v in values])
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = stamp
-        return array
+        return HealthReport(level, message, tuple(values))
 
     def _level(self, window, elapsed):
         if elapsed > 0.0 and window['joint_states'] == 0:
-            return DiagnosticStatus.ERROR, 'no joint_states input'
+            return Level.ERROR, 'no joint_states input'
+        if self.waiting_for:
+            return Level.WARN, f'waiting for {self.waiting_for}'
         if elapsed > 0.0 and window['base_state'] == 0:
-            return DiagnosticStatus.ERROR, 'no base_state input'
+            return Level.ERROR, 'no base_state input'
         if self.last_tier == Tier.FROZEN:
-            return DiagnosticStatus.ERROR, 'frozen tier: J_oplus near singular'
+            return Level.ERROR, 'frozen tier: J_oplus near singular'
         if window['rejected']:
-            return DiagnosticStatus.WARN, f"{window['rejected']} input(s) rejected"
+            return Level.WARN, f"{window['rejected']} input(s) rejected"
         if self.last_tier == Tier.DAMPED:
-            return DiagnosticStatus.WARN, 'damped tier'
+            return Level.WARN, 'damped tier'
         if self.last_tier is None:
-            return DiagnosticStatus.WARN, 'no tick yet'
-        return DiagnosticStatus.OK, 'exact tier'
+            return Level.WARN, 'no tick yet'
+        return Level.OK, 'exact tier'

@@ -11,9 +11,11 @@ publishers match:
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
 used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
-(:mod:`ffm_dynamics.core`): the node only validates, converts and publishes. Inputs are
-paired by :mod:`ffm_dynamics.pairing` (shared with ``ffm-analyze``) and, in the default tick
-mode, served by the lean loop of :mod:`ffm_dynamics.spin`.
+(:mod:`ffm_dynamics.core`): the node is DDS glue around :class:`ffm_dynamics.session.Session`
+(shared with ``ffm-analyze``), which pairs, validates, ticks and counts; in the default tick
+mode the inputs are served by the lean loop of :mod:`ffm_dynamics.spin`. Nothing inside a
+tick ends the node: a refused input or a failed tick is counted in ``/diagnostics`` and
+logged (at most every ``LOG_THROTTLE`` seconds), and the next input is served.
 """
 
 import gc
@@ -27,19 +29,15 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
 
-from .conversions import (InputError, base_state_from_cdr, fill_conditioning,
-                          fill_reduced_dynamics, fill_self_motion, joint_state_from_cdr,
-                          new_outputs, stamp_from_ns)
-from .core import DynamicsCore, InvalidStateError
-from .core import ParameterError as CoreParameterError
-from .health import Health
-from .pairing import InputPairing
+from .diagnostics import diagnostic_array
+from .outputs import fill_conditioning, fill_reduced_dynamics, fill_self_motion, new_outputs
+from .session import Rejected, Served, Session, Waiting
+from .stamps import stamp_from_ns
 from . import stopping
 from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import spin_until_stopped, spin_with_fast_inputs
-from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
-                     declare_robot_parameters, load_robot_from_parameters,
-                     read_dynamics_parameters, threshold_error)
+from .params import (DYNAMICS_NODE_PARAMETERS, THRESHOLD_NAMES, ParameterError, check_changes,
+                     declare, dynamics_core)
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 __all__ = ['DynamicsNode', 'main']
@@ -60,32 +58,25 @@ LOG_THROTTLE = 2.0
 
 
 class DynamicsNode(Node):
-    """rclpy glue around :class:`ffm_dynamics.core.DynamicsCore`.
+    """rclpy glue around :class:`ffm_dynamics.session.Session`.
 
     Raises :class:`ffm_dynamics.params.ParameterError` at construction for a bad parameter.
     """
 
     def __init__(self, **kwargs):
         super().__init__('ffm_dynamics', **kwargs)
-        declare_robot_parameters(self)
-        declare_dynamics_parameters(self)
-        self.robot = load_robot_from_parameters(self)
-        self.params = read_dynamics_parameters(self)
-        try:
-            self.core = DynamicsCore(self.robot, **self.params.thresholds)
-        except CoreParameterError as exc:
-            raise threshold_error(exc) from exc
+        self.robot, self.params, self.core = dynamics_core(
+            declare(self, DYNAMICS_NODE_PARAMETERS))
         self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self._pairing = InputPairing(self.core, self.robot.joint_names,
-                                     self.params.stale_timeout)
-        self._base_frame = self.robot.base_frame
-        self._outputs = new_outputs(self.robot.joint_names, self._base_frame,
+        self.session = Session(
+            self.core, self.robot.joint_names, world_frame=self.params.world_frame,
+            stale_timeout=self.params.stale_timeout,
+            decimation=self.params.reduced_dynamics_decimation,
+            tick_mode=self.params.tick_mode, start_ns=self.get_clock().now().nanoseconds)
+        self.health = self.session.health
+        self._outputs = new_outputs(self.robot.joint_names, self.robot.base_frame,
                                     self.params.world_frame)
-        self._latest_joint_state = None
-        self._decimation_count = 0
-        self.health = Health(f'{self.get_name()}: reduced dynamics', self.robot.source,
-                             self.get_clock().now().nanoseconds)
+        self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
 
         self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
                                                        OUTPUT_QOS)
@@ -94,7 +85,7 @@ class DynamicsNode(Node):
                                                   OUTPUT_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
         # Base state first: when both are ready, the joint state then pairs with the newest.
-        # Raw: the CDR bytes are read into arrays directly (see conversions).
+        # Raw: the session reads the CDR bytes into arrays directly (see ffm_dynamics.cdr).
         self.inputs = (
             self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS,
                                      raw=True),
@@ -109,91 +100,65 @@ class DynamicsNode(Node):
             f'{self.params.thresholds}')
 
     def _on_set_parameters(self, parameters):
-        """Validate a run-time change of the thresholds exactly as at start-up."""
+        """Check a run-time change exactly as at start-up: each value against its row, then
+        the thresholds together by the core."""
+        verdict = check_changes(DYNAMICS_NODE_PARAMETERS, parameters)
         changes = {p.name: p.value for p in parameters if p.name in THRESHOLD_NAMES}
-        if not changes:
-            return SetParametersResult(successful=True)
+        if not verdict.successful or not changes:
+            return verdict
         try:
             self.core.set_thresholds(**changes)
-        except CoreParameterError as exc:
-            return SetParametersResult(successful=False, reason=str(threshold_error(exc)))
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
         self.get_logger().info(f'thresholds now {self.core.thresholds}')
-        return SetParametersResult(successful=True)
-
-    def _reject(self, exc, prefix=''):
-        reason = f'{prefix}{exc.reason}'
-        self.health.reject(reason, str(exc))
-        self.get_logger().warning(f'input rejected ({reason}): {exc}',
-                                  throttle_duration_sec=LOG_THROTTLE)
+        return verdict
 
     def _on_base_state(self, raw: bytes):
         """``base_state`` (``nav_msgs/Odometry`` CDR): pose in the world, twist in the base."""
-        self.health.received('base_state')
-        try:
-            base = base_state_from_cdr(raw)
-            notice = self._pairing.accept_base(base)
-        except InputError as exc:
-            self._reject(exc)
-            return
-        except InvalidStateError as exc:
-            self._reject(exc, 'base_state_')
-            return
-        if notice is not None:
-            self._reject(notice)
-        if base.frame_id:
-            self._outputs[2].header.frame_id = base.frame_id
+        rejected = self.session.base_state(raw)
+        if rejected is not None:
+            self._log_rejected(rejected)
 
     def _on_joint_state(self, raw: bytes):
         """``joint_states`` (``sensor_msgs/JointState`` CDR)."""
-        self.health.received('joint_states')
-        try:
-            joints = joint_state_from_cdr(raw)
-        except InputError as exc:
-            self._reject(exc)
-            return
-        if self.params.tick_mode == 'joint_state':
-            self._tick(joints)
-        else:
-            self._latest_joint_state = joints
+        self._handle(self.session.joint_state(raw))
 
     def _on_timer(self):
-        joints = self._latest_joint_state
-        if joints is None:
-            return
-        age_ns = self.get_clock().now().nanoseconds - joints.stamp_ns
-        if age_ns > self.params.stale_timeout * 1e9:
-            self._reject(InputError('stale_joint_state',
-                                    f'latest joint_states is {age_ns * 1e-9:.3f} s old'))
-            return
-        self._tick(joints)
+        self._handle(self.session.on_timer(self.get_clock().now().nanoseconds))
 
-    def _tick(self, joints):
-        try:
-            tick = self._pairing.tick(joints)
-        except InputError as exc:
-            self._reject(exc)
-            return
-        except InvalidStateError as exc:
-            self._reject(exc, 'joint_state_')
-            return
-        self.health.ticked(tick)
-        self._publish(tick, stamp_from_ns(joints.stamp_ns))
+    def _handle(self, outcome):
+        if isinstance(outcome, Served):
+            self._publish(outcome)
+        elif isinstance(outcome, Rejected):
+            self._log_rejected(outcome)
+        elif isinstance(outcome, Waiting) and outcome.first:
+            self.get_logger().info('waiting for base_state: joint states are ticked from the '
+                                   'first valid base state on')
 
-    def _publish(self, tick, stamp):
+    def _log_rejected(self, rejected: Rejected):
+        if rejected.reason == 'numerical_failure':
+            self.get_logger().error(f'tick failed, input skipped: {rejected.detail}',
+                                    throttle_duration_sec=LOG_THROTTLE)
+        else:
+            self.get_logger().warning(f'input rejected ({rejected.reason}): {rejected.detail}',
+                                      throttle_duration_sec=LOG_THROTTLE)
+
+    def _publish(self, served: Served):
         conditioning, self_motion, reduced = self._outputs
+        tick, stamp = served.tick, stamp_from_ns(served.stamp_ns)
         self._pub_conditioning.publish(fill_conditioning(conditioning, tick, stamp))
         self._pub_self_motion.publish(fill_self_motion(self_motion, tick, stamp))
-        self._decimation_count += 1
-        if self._decimation_count >= self.params.reduced_dynamics_decimation:
-            self._decimation_count = 0
-            # The largest message (about 8 kB): filled and serialised only for a listener.
-            if self._pub_reduced.get_subscription_count():
-                self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
+        # The largest message (about 8 kB): filled and serialised only for a listener.
+        if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
+            reduced.header.frame_id = served.world_frame
+            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
         self.health.published()
 
     def _publish_diagnostics(self):
         now = self.get_clock().now()
-        self._pub_diagnostics.publish(self.health.report(now.nanoseconds, now.to_msg()))
+        self._pub_diagnostics.publish(diagnostic_array(
+            self.health.report(now.nanoseconds), self._diagnostics_name, self.robot.source,
+            now.to_msg()))
 
 
 def _tune(node):

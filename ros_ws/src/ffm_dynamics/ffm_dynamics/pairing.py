@@ -1,17 +1,18 @@
 """The node's input rule: each joint state ticks the core with the latest base state.
 
 Shared by the dynamics node (live, over DDS) and ``ffm-analyze`` (offline, from a bag), so
-the two pair, refuse and reset identically. No rclpy here: inputs come in (the
-:class:`~ffm_dynamics.conversions.JointStateInput` and
-:class:`~ffm_dynamics.conversions.BaseStateInput` read from messages or their CDR bytes), a
-core ``Tick`` or an error comes out.
+the two pair, refuse and reset identically. No ROS module here: inputs come in (the
+:class:`~ffm_dynamics.inputs.JointStateInput` and
+:class:`~ffm_dynamics.inputs.BaseStateInput` read from CDR bytes by :mod:`ffm_dynamics.cdr`),
+a core ``Tick`` or an error comes out; :class:`~ffm_dynamics.session.Session` counts them.
 
 Rules, in the order applied to a joint state:
 
-1. its joints are read by name (:class:`~ffm_dynamics.conversions.JointStateReader`);
+1. its joints are read by name (:class:`~ffm_dynamics.inputs.JointStateReader`);
 2. a stamp older than the previous joint state's starts a new timeline: the core is reset
    and this joint state is refused (``stamp_backwards``);
-3. without a valid base state yet it is refused (``no_base_state``);
+3. without a valid base state yet it is not ticked (``no_base_state``: the session reports
+   it as waiting for the base state, not as a wrong input);
 4. the base state it pairs with is the latest received whose stamp is not after its own
    (the latest received if all are after it): a node running late, with newer base states
    already taken, still pairs it as one keeping up would, and a replayed bag gives the
@@ -29,7 +30,7 @@ from collections import deque
 
 import numpy as np
 
-from .conversions import BaseStateInput, InputError, JointStateInput, JointStateReader
+from .inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
 from .core import InvalidStateError, state_from_ros
 
 __all__ = ['BASE_HISTORY', 'InputError', 'InputPairing', 'InvalidStateError']
@@ -43,7 +44,7 @@ BASE_HISTORY = 50
 class InputPairing:
     """Pair joint states with the latest base state and step ``core`` on each pair.
 
-    Errors: :class:`~ffm_dynamics.conversions.InputError` (``reason`` a counter name) and
+    Errors: :class:`~ffm_dynamics.inputs.InputError` (``reason`` a counter name) and
     :class:`~ffm_dynamics.core.InvalidStateError` (NaN, Inf, bad quaternion), which callers
     prefix with ``base_state_`` or ``joint_state_`` when counting.
     """

@@ -22,19 +22,20 @@ import sys
 import threading
 import time
 
+import numpy as np
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
-from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from . import stopping
-from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
-from .params import (B, D, DA, S, declare_robot_parameters, declare_table, example_robot_name,
-                     load_robot_from_parameters, parameter_value)
+from .stamps import stamp_from_ns
+from .state_messages import joint_state_msg, odometry_msg
+from .params import (ROBOT_PARAMETERS, UNSET_ARRAY, Param, ParameterError, Type, declare,
+                     example_robot_name, is_unset_array, robot_from_values)
 from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
 from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
@@ -44,53 +45,58 @@ from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFA
 #: instead of catching up in a burst.
 MAX_LAG = 0.1
 
-# The simulator's own parameters (all read-only), rows as in :mod:`ffm_dynamics.params`:
-# (name, default or the type of a parameter left unset, type, description, limits).
-PARAMETERS = (
-    ('publish_rate', 500.0, D, 'joint_states and base_state rate [Hz]',
-     {'lo': 1.0, 'hi': 10000.0}),
-    ('real_time', True, B, 'pace the simulation to the wall clock; false: as fast as possible',
-     {}),
-    ('publish_clock', False, B, 'publish the simulated time on /clock', {}),
-    ('duration', 0.0, D, 'simulated time after which the node exits [s]; 0: run until stopped',
-     {'lo': 0.0, 'hi': 1.0e9}),
-    ('world_frame', 'world', S, 'frame of the base pose (header.frame_id of base_state)', {}),
-    ('timestep', 1e-3, D, 'physics time step [s]', {'lo': 1e-5, 'hi': 1e-2}),
-    ('integrator', 'RK4', S, f'MuJoCo integrator: {", ".join(INTEGRATORS)}', {}),
-    ('home', Parameter.Type.DOUBLE_ARRAY, DA,
-     "arm start configuration [rad or m]; unset: the robot's default", {}),
-    ('target', Parameter.Type.DOUBLE_ARRAY, DA,
-     'far end of the joint-space line toward a singularity [rad or m]; unset: zeros', {}),
-    ('sigma_turn', DEFAULT_SIGMA_TURN, D, 'sigma_G at which the arm turns back (below the '
-     "dynamics node's sigma_c3 so all three tiers occur)", {'lo': 0.0, 'hi': 1.0e3}),
-    ('period', DEFAULT_PERIOD, D, 'duration of one pass home -> near-singular -> home [s]',
-     {'lo': 0.1, 'hi': 1.0e6}),
-    ('kp', DEFAULT_KP, D, 'tracker position gain [1/s^2]', {'lo': 0.0, 'hi': 1.0e6}),
-    ('kd', DEFAULT_KD, D, 'tracker velocity gain [1/s]', {'lo': 0.0, 'hi': 1.0e4}),
+#: The simulator's own parameters (all read-only); see :mod:`ffm_dynamics.params`.
+SIM_PARAMETERS = (
+    Param('publish_rate', Type.DOUBLE, 500.0, 'joint_states and base_state rate [Hz]',
+          range=(1.0, 10000.0)),
+    Param('real_time', Type.BOOL, True,
+          'pace the simulation to the wall clock; false: as fast as possible'),
+    Param('publish_clock', Type.BOOL, False, 'publish the simulated time on /clock'),
+    Param('duration', Type.DOUBLE, 0.0,
+          'simulated time after which the node exits [s]; 0: run until stopped',
+          range=(0.0, 1.0e9)),
+    Param('world_frame', Type.STRING, 'world',
+          'frame of the base pose (header.frame_id of base_state)'),
+    Param('timestep', Type.DOUBLE, 1e-3, 'physics time step [s]', range=(1e-5, 1e-2)),
+    Param('integrator', Type.STRING, 'RK4', 'MuJoCo integrator', choices=INTEGRATORS),
+    Param('home', Type.DOUBLE_ARRAY, UNSET_ARRAY,
+          "arm start configuration [rad or m]; [nan] = the robot's default"),
+    Param('target', Type.DOUBLE_ARRAY, UNSET_ARRAY,
+          'far end of the joint-space line toward a singularity [rad or m]; [nan] = zeros'),
+    Param('sigma_turn', Type.DOUBLE, DEFAULT_SIGMA_TURN, 'sigma_G at which the arm turns back '
+          "(below the dynamics node's sigma_c3 so all three tiers occur)", range=(0.0, 1.0e3)),
+    Param('period', Type.DOUBLE, DEFAULT_PERIOD,
+          'duration of one pass home -> near-singular -> home [s]', range=(0.1, 1.0e6)),
+    Param('kp', Type.DOUBLE, DEFAULT_KP, 'tracker position gain [1/s^2]', range=(0.0, 1.0e6)),
+    Param('kd', Type.DOUBLE, DEFAULT_KD, 'tracker velocity gain [1/s]', range=(0.0, 1.0e4)),
 )
+#: Everything sim_node declares, in order.
+SIM_NODE_PARAMETERS = ROBOT_PARAMETERS + SIM_PARAMETERS
 
 
 class SimNode(Node):
     """The simulator node: parameters, the simulation, its publishers and its pacing loop.
 
-    Raises ``ValueError`` from the constructor when a parameter is unusable, with a message
-    naming it.
+    Raises :class:`~ffm_dynamics.params.ParameterError` from the constructor when a
+    parameter is unusable, and ``numpy.linalg.LinAlgError`` when planning the pass fails
+    numerically (not a parameter's fault).
     """
 
     def __init__(self, **kwargs):
         super().__init__('sim_node', **kwargs)
-        declare_robot_parameters(self)
-        self.robot = load_robot_from_parameters(self)
-        declare_table(self, PARAMETERS, lambda name: True)
-        p = {name: parameter_value(self, name) for name, *_ in PARAMETERS}
-        if p['integrator'] not in INTEGRATORS:
-            raise ValueError(f"integrator={p['integrator']!r} is not one of {INTEGRATORS}")
+        p = declare(self, SIM_NODE_PARAMETERS)
+        self.robot = robot_from_values(p)
+        home, target = (None if is_unset_array(p[name]) else p[name]
+                        for name in ('home', 'target'))
         try:
-            motion = plan_pass(self.robot, home=p['home'], target=p['target'],
+            motion = plan_pass(self.robot, home=home, target=target,
                                sigma_turn=p['sigma_turn'], period=p['period'],
-                               name=example_robot_name(self))
+                               name=example_robot_name(p))
+        except np.linalg.LinAlgError:
+            raise
         except ValueError as exc:
-            raise ValueError(f'trajectory (home, target, sigma_turn): {exc}') from exc
+            raise ParameterError('home, target, sigma_turn', None,
+                                 f'no pass to plan: {exc}') from exc
         self.motion = motion
         self.sim = Simulator(self.robot, timestep=p['timestep'], integrator=p['integrator'],
                              tracker=ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
@@ -107,6 +113,7 @@ class SimNode(Node):
                           if p['publish_clock'] else None)
         self.start_ns = self.get_clock().now().nanoseconds
         self.published = 0
+        self.step_failures = 0
         self.get_logger().info(
             f'simulating {self.robot.source} ({self.robot.n} joints, base '
             f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '
@@ -136,8 +143,14 @@ class SimNode(Node):
         while rclpy.ok() and not stop.requested:
             if self.duration > 0.0 and self.sim.time >= self.duration - 0.5 * self.period:
                 return
-            self.sim.step(self.steps_per_publish)
-            self.publish()
+            try:
+                self.sim.step(self.steps_per_publish)
+                self.publish()
+            except Exception as exc:  # noqa: BLE001 - nothing at run time ends the node
+                self.step_failures += 1
+                self.get_logger().error(
+                    f'simulation step failed, state not published ({self.step_failures} '
+                    f'times so far): {type(exc).__name__}: {exc}', throttle_duration_sec=5.0)
             if not self.real_time:
                 continue
             deadline = anchor + (self.published - anchored_at) * self.period
@@ -161,7 +174,8 @@ def _serve(executor):
 
 
 def main(args=None):
-    """Console script ``sim_node``: returns 0 on a clean stop, 1 on a bad parameter."""
+    """Console script ``sim_node``: returns 0 on a clean stop, 1 on a bad parameter or a
+    failed start-up."""
     stop = stopping.init(args=args)
     node = None
     executor = SingleThreadedExecutor()
@@ -171,8 +185,11 @@ def main(args=None):
         executor.add_node(node)
         spinner.start()
         node.run(stop)
-    except ValueError as exc:
+    except ParameterError as exc:
         print(f'sim_node: {exc}', file=sys.stderr)
+        return 1
+    except np.linalg.LinAlgError as exc:
+        print(f'sim_node: numerical failure planning the pass: {exc}', file=sys.stderr)
         return 1
     finally:
         executor.shutdown(timeout_sec=1.0)

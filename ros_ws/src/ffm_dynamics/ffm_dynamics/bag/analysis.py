@@ -1,11 +1,12 @@
 """Run the core offline on a bag's joint and base states, as the dynamics node would.
 
 The bag's messages are taken in log-time order (the order a recorder received them, the order
-``ffm-replay`` sends them), paired by :class:`~ffm_dynamics.pairing.InputPairing`, the node's
-own rule, and each tick is filled into the node's three output messages by the node's own
-:mod:`~ffm_dynamics.conversions` functions, stamped with the joint state's stamp and logged at
-the joint state's log time. Inputs are read from the bag's CDR bytes by the node's own
-readers; the outputs are serialized by rclpy, with no DDS.
+``ffm-replay`` sends them) and handed, as CDR bytes, to the node's own driver
+(:class:`~ffm_dynamics.session.Session`), which pairs, validates, ticks and counts exactly as
+the node does. Each tick is filled into the node's three output messages by the node's own
+:mod:`~ffm_dynamics.outputs` functions, stamped with the joint state's stamp and logged at
+the joint state's log time; the outputs are serialized by rclpy, with no DDS. Undecodable
+bytes make the bag unusable (:class:`~ffm_dynamics.bag.bagio.BagError`).
 """
 
 import csv
@@ -15,11 +16,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from rclpy.serialization import serialize_message
 
-from ..conversions import (InputError, base_state_from_cdr, fill_conditioning,
-                           fill_reduced_dynamics, fill_self_motion, joint_state_from_cdr,
-                           new_outputs, stamp_from_ns)
-from ..core import InvalidStateError
-from ..pairing import InputPairing
+from ..outputs import fill_conditioning, fill_reduced_dynamics, fill_self_motion, new_outputs
+from ..session import Rejected, Served, Session
+from ..stamps import stamp_from_ns
 from .bagio import BagError, add_topic, messages, open_bag, open_writer
 
 __all__ = ['BASE_TOPIC', 'CSV_COLUMNS', 'GOLDEN_COLUMNS', 'JOINT_TOPIC', 'OUTPUT_TYPES',
@@ -51,7 +50,7 @@ class Series:
     n_hat: list = field(default_factory=list)
     """(n,) arrays [rad/s per unit zeta]."""
     rejected: Counter = field(default_factory=Counter)
-    """Refused inputs by reason, as the node counts them."""
+    """Refused inputs by reason, as the node counts them (its session's counter)."""
 
     def add(self, stamp_ns, tick):
         self.rows.append({'stamp_ns': stamp_ns, 'sigma_g': tick.sigma_g,
@@ -93,12 +92,10 @@ def _connection(reader, topic, msgtype):
     return found
 
 
-def _decode(read, raw, topic, reader):
-    """A bag's message through the node's reader; undecodable bytes make the bag unusable."""
-    try:
-        return read(bytes(raw))
-    except InputError as exc:
-        raise BagError(f'{reader.path}: a {topic} message does not decode ({exc})') from None
+def _refuse_undecodable(rejected: Rejected, topic, reader):
+    """Undecodable bytes make the bag unusable; any other refusal is counted and passed."""
+    if rejected.reason.endswith('_malformed'):
+        raise BagError(f'{reader.path}: a {topic} message does not decode ({rejected.detail})')
 
 
 def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/ffm_dynamics',
@@ -111,9 +108,11 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
     if params.tick_mode != 'joint_state':
         raise BagError(f"tick_mode {params.tick_mode!r}: offline analysis reproduces the node's "
                        "tick_mode 'joint_state' only (timer mode depends on the wall clock)")
-    pairing = InputPairing(core, robot.joint_names, params.stale_timeout)
+    session = Session(core, robot.joint_names, world_frame=params.world_frame,
+                      stale_timeout=params.stale_timeout,
+                      decimation=params.reduced_dynamics_decimation)
     outputs = new_outputs(robot.joint_names, robot.base_frame, params.world_frame)
-    series = Series(tuple(robot.joint_names))
+    series = Series(tuple(robot.joint_names), rejected=session.health.rejected)
     with open_bag(bag) as reader:
         joint = _connection(reader, joint_topic, JOINT_TYPE)
         base = _connection(reader, base_topic, BASE_TYPE)
@@ -122,41 +121,27 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
         try:
             conns = ({name: add_topic(writer, f'{namespace}/{name}', msgtype)
                       for name, msgtype in OUTPUT_TYPES.items()} if writer else {})
-            decimation = 0
             for conn, log_ns, raw in messages(reader, joint + base):
                 if conn.id not in joint_ids:
-                    base_state = _decode(base_state_from_cdr, raw, base_topic, reader)
-                    try:
-                        notice = pairing.accept_base(base_state)
-                    except InvalidStateError as exc:
-                        series.rejected[f'base_state_{exc.reason}'] += 1
-                        continue
-                    if notice is not None:
-                        series.rejected[notice.reason] += 1
-                    if base_state.frame_id:
-                        outputs[2].header.frame_id = base_state.frame_id
+                    outcome = session.base_state(bytes(raw))
+                    if outcome is not None:
+                        _refuse_undecodable(outcome, base_topic, reader)
                     continue
-                joints = _decode(joint_state_from_cdr, raw, joint_topic, reader)
-                try:
-                    tick = pairing.tick(joints)
-                except InputError as exc:
-                    series.rejected[exc.reason] += 1
+                outcome = session.joint_state(bytes(raw))
+                if isinstance(outcome, Rejected):
+                    _refuse_undecodable(outcome, joint_topic, reader)
+                if not isinstance(outcome, Served):
                     continue
-                except InvalidStateError as exc:
-                    series.rejected[f'joint_state_{exc.reason}'] += 1
-                    continue
-                stamp = stamp_from_ns(joints.stamp_ns)
-                series.add(joints.stamp_ns, tick)
+                tick, stamp = outcome.tick, stamp_from_ns(outcome.stamp_ns)
+                series.add(outcome.stamp_ns, tick)
                 if writer is None:
                     continue
                 writer.write(conns['conditioning'], log_ns,
                              serialize_message(fill_conditioning(outputs[0], tick, stamp)))
                 writer.write(conns['self_motion'], log_ns,
                              serialize_message(fill_self_motion(outputs[1], tick, stamp)))
-                # The node's decimation: every N-th published tick, counted from the first.
-                decimation += 1
-                if decimation >= params.reduced_dynamics_decimation:
-                    decimation = 0
+                if outcome.reduced_dynamics:
+                    outputs[2].header.frame_id = outcome.world_frame
                     writer.write(conns['reduced_dynamics'], log_ns, serialize_message(
                         fill_reduced_dynamics(outputs[2], tick, stamp)))
         except BaseException:

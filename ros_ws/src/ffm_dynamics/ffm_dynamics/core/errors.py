@@ -18,15 +18,18 @@ class UnknownJointError(RobotConfigError):
 
 
 class ParameterError(ValueError):
-    """A :class:`~ffm_dynamics.core.dynamics.DynamicsCore` parameter is out of range.
+    """A parameter value that is not allowed: the core's thresholds, or any node parameter.
 
-    ``name`` is the parameter's name and ``value`` the rejected value.
+    ``name`` is the parameter's name, ``value`` the rejected value (None when not known) and
+    ``reason`` what is allowed; the message is the one line a user reads.
     """
 
-    def __init__(self, name, value, allowed):
-        super().__init__(f'{name}={value!r} is not allowed: {allowed}')
+    def __init__(self, name: str, value, reason: str):
+        shown = '' if value is None else f'value {value!r} is not allowed: '
+        super().__init__(f"parameter '{name}': {shown}{reason}")
         self.name = name
         self.value = value
+        self.reason = reason
 
 
 class InvalidStateError(ValueError):

@@ -12,12 +12,29 @@ from rclpy.serialization import deserialize_message, serialize_message
 from rosbags.typesys import Stores, get_typestore
 from sensor_msgs.msg import JointState
 
-from ffm_dynamics.conversions import (InputError, JointStateReader, base_state_from_cdr,
-                                      base_state_from_msg, joint_state_from_cdr,
-                                      joint_state_from_msg, joint_state_msg, odometry_msg,
-                                      stamp_from_ns)
+from ffm_dynamics.cdr import base_state_from_cdr, joint_state_from_cdr
+from ffm_dynamics.inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
+from ffm_dynamics.stamps import stamp_from_ns, stamp_to_ns
+from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
 
 RNG = np.random.default_rng(7)
+
+
+def joint_state_from_msg(msg: JointState) -> JointStateInput:
+    """The reference reading: the fields of a decoded ``sensor_msgs/JointState``."""
+    return JointStateInput(stamp_to_ns(msg.header.stamp), tuple(msg.name),
+                           np.asarray(msg.position, dtype=np.float64),
+                           np.asarray(msg.velocity, dtype=np.float64))
+
+
+def base_state_from_msg(msg: Odometry) -> BaseStateInput:
+    """The reference reading of a decoded ``nav_msgs/Odometry`` (rclpy's or rosbags')."""
+    pose = msg.pose.pose
+    p, o = pose.position, pose.orientation
+    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
+    return BaseStateInput(stamp_to_ns(msg.header.stamp), msg.header.frame_id,
+                          np.array((p.x, p.y, p.z)), np.array((o.x, o.y, o.z, o.w)),
+                          np.array((lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)))
 # Names and frames of every length mod 8 (and non-ASCII), so that each alignment case occurs.
 NAMES = ["", "a", "ab", "abc", "abcd", "joint_5", "panda_joint1", "épaule", "x" * 23]
 

@@ -1,0 +1,81 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The node's output messages, made once and refilled from a core ``Tick`` every tick.
+
+Large arrays are assigned whole (:func:`~ffm_dynamics.stamps.doubles`), never element by
+element. Generalized vectors are ordered ``[base linear (3), base angular (3), arm joints
+(n)]``, with the base twist in the base frame.
+"""
+
+import numpy as np
+from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
+
+from .stamps import doubles
+
+__all__ = ['fill_conditioning', 'fill_reduced_dynamics', 'fill_self_motion', 'new_outputs']
+
+
+def new_outputs(joint_names, base_frame: str, world_frame: str):
+    """The three output messages, made once and refilled every tick.
+
+    ``Conditioning`` and ``SelfMotion`` carry ``base_frame`` (generalized coordinates with the
+    base twist in the base frame); ``ReducedDynamics`` carries ``world_frame``, the frame of
+    ``v_c`` (``nu_e_oplus`` is in the end-effector frame, as its comment says).
+    """
+    conditioning = Conditioning()
+    conditioning.header.frame_id = base_frame
+    self_motion = SelfMotion()
+    self_motion.header.frame_id = base_frame
+    self_motion.joint_names = list(joint_names)
+    reduced = ReducedDynamics()
+    reduced.header.frame_id = world_frame
+    return conditioning, self_motion, reduced
+
+
+def fill_conditioning(msg: Conditioning, tick, stamp) -> Conditioning:
+    """Copy a core ``Tick``'s conditioning fields into ``msg``."""
+    msg.header.stamp = stamp
+    msg.sigma_g = tick.sigma_g
+    msg.sigma_max = tick.sigma_max
+    msg.kappa = tick.kappa
+    msg.sigma_min_j = tick.sigma_min_j
+    msg.tier = int(tick.tier)
+    msg.lambda_j = tick.lambda_j
+    msg.sigma_c2 = tick.sigma_c2
+    msg.sigma_c3 = tick.sigma_c3
+    msg.ticks_in_tier = min(tick.ticks_in_tier, 0xFFFFFFFF)
+    return msg
+
+
+def fill_self_motion(msg: SelfMotion, tick, stamp) -> SelfMotion:
+    """Copy a core ``Tick``'s self-motion fields into ``msg`` (arrays empty for n = 6)."""
+    msg.header.stamp = stamp
+    msg.n_hat = doubles(tick.n_hat)
+    msg.k_hat = doubles(tick.k_hat)
+    msg.z_a = doubles(tick.z_a)
+    msg.mu_k = tick.mu_k
+    msg.frozen = tick.frozen
+    msg.ruler_alignment = tick.ruler_alignment
+    return msg
+
+
+def _fill_matrix(msg: Matrix, values: np.ndarray):
+    msg.rows, msg.cols = values.shape
+    msg.data = doubles(values)
+
+
+def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp) -> ReducedDynamics:
+    """Copy a core ``Tick``'s reduced equations of motion into ``msg``."""
+    msg.header.stamp = stamp
+    msg.mass = tick.mass
+    msg.v_c.x, msg.v_c.y, msg.v_c.z = tick.v_c.tolist()
+    msg.nu_e_oplus = tick.nu_e_oplus
+    msg.zeta = tick.zeta
+    _fill_matrix(msg.gamma, tick.gamma)
+    _fill_matrix(msg.gamma_dot, tick.gamma_ext_dot)
+    _fill_matrix(msg.m_hat, tick.m_hat)
+    _fill_matrix(msg.c_hat, tick.c_hat)
+    _fill_matrix(msg.m_breve, tick.m_breve)
+    _fill_matrix(msg.c_breve, tick.c_breve)
+    _fill_matrix(msg.c_c, tick.c_c)
+    msg.decoupling_residual = tick.decoupling_residual
+    return msg
