@@ -142,8 +142,16 @@ def test_state_from_ros_bounds_each_entry_not_their_sum():
     assert info.value.reason == 'range' and 'base_twist_in_base' in str(info.value)
 
 
-def test_core_imports_without_rclpy():
-    code = ('import sys, ffm_dynamics.core; '
-            'bad = [m for m in sys.modules if m == "rclpy" or m.endswith("_msgs")]; '
+ROS_FREE_MODULES = ('core', 'inputs', 'cdr', 'pairing', 'health', 'session')
+
+
+@pytest.mark.parametrize('module', ROS_FREE_MODULES)
+def test_module_imports_no_ros_module(module):
+    """The core, the input types and name matching, the CDR readers, the pairing rule, the
+    health counters and the session load without rclpy, a *_msgs package or
+    builtin_interfaces (in a fresh interpreter, so that nothing else loaded them)."""
+    code = (f'import sys, ffm_dynamics.{module}; '
+            'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "builtin_interfaces")'
+            ' or m.split(".")[0].endswith("_msgs")]; '
             'assert not bad, bad')
     subprocess.run([sys.executable, '-c', code], check=True)
