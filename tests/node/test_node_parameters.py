@@ -21,6 +21,8 @@ BAD = [
     (["-p", "robot:=r2d2"], "'robot'", "panda"),
     (["-p", "ee_frame:=no_such_frame"], "'ee_frame'", "panda_hand_tcp"),
     (["-p", "locked_joints:=[no_such_joint]"], "'locked_joints'", "panda_joint1"),
+    # rclpy leaves a parameter given as [] unset: refused, with the sentinel to use.
+    (["-p", "locked_joints:=[]"], "'locked_joints'", "[none] locks none"),
     (["-p", "urdf_path:=/nonexistent.urdf"], "'urdf_path'", "not found"),
     (["-p", "tick_mode:=sometimes"], "'tick_mode'", "timer"),
     (["-p", "base_inertia:=[1.0, 2.0]"], "'base_inertia'", "3 (diagonal)"),

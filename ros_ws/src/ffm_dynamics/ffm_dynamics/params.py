@@ -102,7 +102,8 @@ def _not_set_reason(spec: Param) -> str:
 def check(spec: Param, value):
     """``value`` if ``spec`` allows it (integers taken as doubles are not), else raise
     :class:`ParameterError` with the parameter's name and what is allowed."""
-    if value is None:
+    # rclpy leaves a parameter given as [] unset (None); a file read without a node gives ().
+    if value is None or value == ():
         raise ParameterError(spec.name, [], _not_set_reason(spec))
     if not spec.type.check(value):
         raise ParameterError(spec.name, value, f'a value of type {spec.type.name.lower()}')

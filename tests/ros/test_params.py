@@ -1,0 +1,136 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The parameter tables: one validator, parameter files read by rclpy, the README's tables.
+
+What rclpy itself does with a declaration (types, ranges, read-only, every parameter with a
+value over the parameter services) is tested over DDS in tests/node/test_parameter_dump.py.
+"""
+
+import math
+import re
+from pathlib import Path
+
+import pytest
+import yaml
+from rclpy.parameter import Parameter
+
+from ffm_dynamics.params import (DYNAMICS_NODE_PARAMETERS, ROBOT_DEFAULT, ParameterError,
+                                 check, check_changes, markdown, robot_from_values,
+                                 values_from_file)
+from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
+
+ROOT = Path(__file__).resolve().parents[2]
+CONFIG = ROOT / "config" / "ffm_dynamics.yaml"
+README = ROOT / "README.md"
+TABLES = {"dynamics_node": DYNAMICS_NODE_PARAMETERS, "sim_node": SIM_NODE_PARAMETERS}
+ROWS = {spec.name: spec for spec in DYNAMICS_NODE_PARAMETERS}
+
+
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_the_readme_table_is_the_generated_one(node):
+    """README.md holds each node's table between its markers, exactly as generated."""
+    text = README.read_text()
+    found = re.search(rf"<!-- params:{node} -->\n(.*?)<!-- /params -->", text, re.S)
+    assert found, f"README.md lacks the block <!-- params:{node} --> ... <!-- /params -->"
+    assert found.group(1).strip() == markdown(TABLES[node]).strip()
+
+
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_every_default_is_allowed_by_its_own_row_and_names_are_unique(node):
+    table = TABLES[node]
+    assert len({spec.name for spec in table}) == len(table)
+    for spec in table:
+        assert check(spec, spec.default) == spec.default, spec.name
+
+
+@pytest.mark.parametrize("node", sorted(TABLES))
+def test_the_generated_table_says_what_each_row_says(node):
+    lines = markdown(TABLES[node]).splitlines()[2:]
+    assert len(lines) == len(TABLES[node])
+    for spec, line in zip(TABLES[node], lines):
+        cells = [c.strip() for c in line.strip("|").split(" | ")]
+        assert cells[0] == f"`{spec.name}`" and cells[1] == spec.type.name.lower()
+        assert cells[4] == ("yes" if spec.read_only else "no")
+        if spec.range is not None:
+            assert cells[3] == f"[{spec.range[0]}, {spec.range[1]}]"
+
+
+REFUSALS = [
+    ("sigma_c2", 1, "a value of type double"),
+    ("sigma_c2", math.nan, "a finite number"),
+    ("stale_timeout", 0.0, "out of range"),
+    ("thread_priority", 120, "out of range"),
+    ("tick_mode", "sometimes", "one of joint_state, timer"),
+    ("base_com", (0.0, 1.0), "3 numbers"),
+    ("base_inertia", (1.0, 2.0), "3 (diagonal) or 9"),
+    ("locked_joints", ("default", "panda_joint1"), "alone"),
+    ("locked_joints", ("",), "[none] locks none"),
+    ("locked_joints", None, "[none] locks none"),
+]
+
+
+@pytest.mark.parametrize("name, value, allowed", REFUSALS,
+                         ids=[f"{r[0]}={r[1]!r}" for r in REFUSALS])
+def test_a_refused_value_names_its_parameter_and_what_is_allowed(name, value, allowed):
+    with pytest.raises(ParameterError) as info:
+        check(ROWS[name], value)
+    assert info.value.name == name and allowed in info.value.reason
+    assert str(info.value).startswith(f"parameter '{name}': ")
+
+
+def test_run_time_changes_get_the_start_up_verdict():
+    refused = check_changes(DYNAMICS_NODE_PARAMETERS, [Parameter("lambda_j", value=math.inf)])
+    assert not refused.successful and refused.reason.startswith("parameter 'lambda_j'")
+    allowed = check_changes(DYNAMICS_NODE_PARAMETERS, [Parameter("lambda_j", value=0.02)])
+    assert allowed.successful
+
+
+def _params_file(tmp_path, sections):
+    path = tmp_path / "params.yaml"
+    path.write_text(yaml.safe_dump(sections))
+    return path
+
+
+def test_the_config_file_gives_its_values_and_the_defaults_fill_in(tmp_path):
+    values = values_from_file(CONFIG, "ffm_dynamics", DYNAMICS_NODE_PARAMETERS)
+    given = yaml.safe_load(CONFIG.read_text())["/**"]["ros__parameters"]
+    for name, value in given.items():
+        assert values[name] == (tuple(value) if isinstance(value, list) else value), name
+    partial = _params_file(tmp_path, {"/**": {"ros__parameters": {"sigma_c2": 0.05}}})
+    values = values_from_file(partial, "ffm_dynamics", DYNAMICS_NODE_PARAMETERS)
+    assert values["sigma_c2"] == 0.05
+    assert values["locked_joints"] == ROBOT_DEFAULT and values["tick_rate"] == 500.0
+
+
+def test_the_node_s_own_section_overrides_the_wildcard_and_others_do_not_apply(tmp_path):
+    path = _params_file(tmp_path, {
+        "/**": {"ros__parameters": {"sigma_c2": 0.05, "tick_rate": 100.0}},
+        "ffm_dynamics": {"ros__parameters": {"sigma_c2": 0.06}},
+        "sim_node": {"ros__parameters": {"tick_rate": 7.0}}})
+    values = values_from_file(path, "ffm_dynamics", DYNAMICS_NODE_PARAMETERS)
+    assert (values["sigma_c2"], values["tick_rate"]) == (0.06, 100.0)
+
+
+@pytest.mark.parametrize("entry, name", [({"sigma_c2": 1}, "sigma_c2"),
+                                         ({"tick_mode": "sometimes"}, "tick_mode"),
+                                         ({"locked_joints": []}, "locked_joints")])
+def test_a_bad_value_in_a_file_is_refused_by_name(tmp_path, entry, name):
+    path = _params_file(tmp_path, {"/**": {"ros__parameters": entry}})
+    with pytest.raises(ParameterError) as info:
+        values_from_file(path, "ffm_dynamics", DYNAMICS_NODE_PARAMETERS)
+    assert info.value.name == name
+
+
+def test_a_file_without_the_node_s_section_is_not_a_parameter_file_for_it(tmp_path):
+    path = _params_file(tmp_path, {"sim_node": {"ros__parameters": {"robot": "ur5"}}})
+    with pytest.raises(ValueError, match="no section"):
+        values_from_file(path, "ffm_dynamics", DYNAMICS_NODE_PARAMETERS)
+
+
+@pytest.mark.parametrize("locked, arm_joints", [(("default",), 7), (("none",), 9),
+                                                (("panda_joint7", "panda_finger_joint1",
+                                                  "panda_finger_joint2"), 6)])
+def test_locked_joints_sentinels(locked, arm_joints):
+    """The panda has 7 arm joints and 2 fingers; its default locks the fingers."""
+    values = {spec.name: spec.default for spec in DYNAMICS_NODE_PARAMETERS}
+    values["locked_joints"] = locked
+    assert robot_from_values(values).n == arm_joints
