@@ -41,9 +41,10 @@ class NodeDriver:
     """
 
     def __init__(self, *ros_args, node_ns="/ffm_dynamics", joint_topic="joint_states",
-                 base_topic="base_state", probe_ns=PROBE_NS):
+                 base_topic="base_state", probe_ns=PROBE_NS, command=None):
+        """``command``: the node's command line, if not ``dynamics_node_command(*ros_args)``."""
         self.probe_ns = probe_ns
-        self.process = Process(dynamics_node_command(*ros_args))
+        self.process = Process(command or dynamics_node_command(*ros_args))
         self.listener = Listener(f"ffm_test_driver_{os.getpid()}")
         self.topics = {name: f"{node_ns}/{name}" for name in OUTPUTS}
         for name, msg_type in OUTPUTS.items():

@@ -21,8 +21,6 @@ BAD = [
     (["-p", "robot:=r2d2"], "'robot'", "panda"),
     (["-p", "ee_frame:=no_such_frame"], "'ee_frame'", "panda_hand_tcp"),
     (["-p", "locked_joints:=[no_such_joint]"], "'locked_joints'", "panda_joint1"),
-    # rclpy leaves a parameter given as [] unset: refused, with the sentinel to use.
-    (["-p", "locked_joints:=[]"], "'locked_joints'", "[none] locks none"),
     (["-p", "urdf_path:=/nonexistent.urdf"], "'urdf_path'", "not found"),
     (["-p", "tick_mode:=sometimes"], "'tick_mode'", "timer"),
     (["-p", "base_inertia:=[1.0, 2.0]"], "'base_inertia'", "3 (diagonal)"),
@@ -42,6 +40,16 @@ def test_bad_parameter_fails_start_up_with_its_name(args, name, allowed):
     assert len(lines) == 1, process.output
     assert name in lines[0] and allowed in lines[0], lines[0]
     assert "Traceback" not in process.output
+
+
+def test_an_empty_list_is_refused_with_the_sentinel_to_use():
+    """rclpy leaves a parameter given as [] unset (without a params file setting it, which
+    would win), so the node would run on an unset parameter: it refuses it by name."""
+    process = Process(dynamics_node_command()[:2] + ["-p", "locked_joints:=[]"])
+    assert process.wait(timeout=60) == 2, process.output
+    lines = process.output.strip().splitlines()
+    assert len(lines) == 1 and "'locked_joints'" in lines[0], process.output
+    assert "[none] locks none" in lines[0]
 
 
 def test_thresholds_change_at_run_time_validated_as_at_start_up():
