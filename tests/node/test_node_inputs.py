@@ -1,4 +1,9 @@
-"""Bad input is rejected, counted by reason, shown in diagnostics; the next good one is served."""
+"""Bad input is rejected, counted by reason, shown in diagnostics; the next good one is served.
+
+Over DDS, one case of each path through the node (a joint state, a base state, raw bytes
+that do not decode); every rejection reason of the pairing and the session is tested
+in-process in tests/session.
+"""
 
 import math
 
@@ -79,9 +84,6 @@ def _joint_msg(**changes):
 
 
 BAD_JOINT_STATES = {
-    "joint_state_missing_joint": lambda: _joint_msg(name=["a", "b", "c", "d", "e", "f", "g"]),
-    "joint_state_shape": lambda: _joint_msg(velocity=[0.0] * 3),
-    "joint_state_nan": lambda: _joint_msg(position=[0.0, math.nan, 0.0, -1.5, 0, 1.5, 0.8]),
     "joint_state_nan_inf": lambda: _joint_msg(velocity=[0.0, math.inf, 0, 0, 0, 0, 0]),
 }
 
@@ -111,8 +113,6 @@ def _odom(**changes):
 
 
 BAD_BASE_STATES = {
-    "base_state_nan": lambda: _odom(x=math.nan),
-    "base_state_quaternion": lambda: _odom(quaternion=(0.0, 0.0, 0.0, 0.0)),
     "base_state_quaternion_far": lambda: _odom(quaternion=(0.0, 0.0, 0.0, 1.2)),
 }
 
@@ -146,28 +146,6 @@ def test_undecodable_bytes_are_rejected_and_the_next_good_message_served(driver,
                                f"rejected.{reason} to grow")
     out = _good_tick(driver)
     assert math.isfinite(out["conditioning"].sigma_g)
-
-
-def test_stale_base_state_is_rejected(driver):
-    _good_tick(driver)
-    before = _rejected_count(driver, "stale_base_state")
-    q, v = _state()
-    # stale_timeout is 0.1 s: a joint state 0.5 s after the last base state.
-    _no_output_for(driver, joint_state(ROBOT.joint_names, q, v, Clock.next(500 * MS)))
-    assert _rejected_count(driver, "stale_base_state") > before
-    _good_tick(driver)
-
-
-def test_stamps_going_backwards_are_rejected_then_a_new_timeline_is_served(driver):
-    _good_tick(driver)
-    before = _rejected_count(driver, "stamp_backwards")
-    q, v = _state()
-    Clock.ns -= 10_000 * MS  # a replayed bag restarting ten seconds earlier
-    driver.base(odometry(q, v, Clock.next()))
-    _no_output_for(driver, joint_state(ROBOT.joint_names, q, v, Clock.next()))
-    assert _rejected_count(driver, "stamp_backwards") > before
-    out = _good_tick(driver)
-    assert out["conditioning"].ticks_in_tier == 1  # the core started afresh
 
 
 def test_diagnostics_report_the_tiers(driver):
