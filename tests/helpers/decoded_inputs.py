@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Decoded inputs (:mod:`ffm_dynamics.inputs`) built from Pinocchio (q, v), for in-process tests."""
+"""Decoded inputs (ffm_dynamics.inputs) built from Pinocchio (q, v), for in-process tests."""
 
 import numpy as np
 import pinocchio as pin

@@ -119,3 +119,26 @@ def test_sim_node_reports_a_numerical_failure_as_such_not_as_a_bad_parameter(tmp
     assert code != 0, log
     assert "sim_node: numerical failure planning the pass" in log, log
     assert "parameter" not in log and "Traceback" not in log, log
+
+
+def test_sim_node_keeps_running_through_a_failing_step(tmp_path):
+    trigger = tmp_path / "fail_lapack"
+    listener = Listener("sim_failing_step_test")
+    listener.subscribe("joint_states", JointState)
+    process = Process([sys.executable, str(FAILING_LAPACK), str(trigger),
+                       "ffm_dynamics.sim_node", "--ros-args", "-p", "publish_rate:=200.0"])
+    try:
+        listener.wait_for("joint_states", 5, timeout=60.0)
+        trigger.touch()
+        listener.spin_until(lambda: "simulation step failed" in process.output, TIMEOUT,
+                            "the logged failure")
+        trigger.unlink()
+        count = len(listener.messages["joint_states"])
+        listener.wait_for("joint_states", count + 20, timeout=TIMEOUT)
+        assert process.popen.poll() is None, process.output
+    finally:
+        listener.close()
+        code = process.stop()
+    assert code == 0, process.output
+    assert "LinAlgError: Singular matrix" in process.output
+    assert "Traceback" not in process.output
