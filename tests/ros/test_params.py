@@ -134,3 +134,15 @@ def test_locked_joints_sentinels(locked, arm_joints):
     values = {spec.name: spec.default for spec in DYNAMICS_NODE_PARAMETERS}
     values["locked_joints"] = locked
     assert robot_from_values(values).n == arm_joints
+
+
+@pytest.mark.parametrize("name, value", [
+    ("ee_frame", "no_such_frame"), ("locked_joints", ("no_such_joint",)),
+    ("urdf_path", "/nonexistent.urdf"), ("robot_description", "<robot"),
+    ("base_inertia", (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0))])
+def test_a_robot_the_core_cannot_build_is_refused_naming_the_parameter(name, value):
+    values = {spec.name: spec.default for spec in DYNAMICS_NODE_PARAMETERS}
+    values[name] = value
+    with pytest.raises(ParameterError) as info:
+        robot_from_values(values)
+    assert info.value.name == name

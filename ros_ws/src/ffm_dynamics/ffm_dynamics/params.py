@@ -34,7 +34,7 @@ from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 
 from .core import (ROBOTS, SUGGESTED_THRESHOLDS, DynamicsCore, ParameterError,
-                   RobotConfigError, UnknownFrameError, UnknownJointError, load_robot)
+                   RobotConfigError, load_robot)
 from .session import TICK_MODES
 
 __all__ = [
@@ -331,7 +331,9 @@ def robot_from_values(values: dict):
         return load_robot(**source, ee_frame=values['ee_frame'] or None, locked_joints=locked,
                           **base)
     except RobotConfigError as exc:
-        name = _parameter_of(exc, source)
+        # The argument at fault, else the robot's source (a joint the core cannot use).
+        argument = exc.argument or next(iter(source))
+        name = _PARAMETER_OF_ARGUMENT.get(argument, argument)
         value = values[name]
         if name == 'robot_description':
             value = f'<{len(value)} characters of URDF>'
@@ -340,17 +342,8 @@ def robot_from_values(values: dict):
         raise ParameterError(name, value, str(exc)) from exc
 
 
-def _parameter_of(exc, source):
-    """The parameter a robot-loading error is about."""
-    if isinstance(exc, UnknownFrameError) or str(exc).startswith('ee_frame'):
-        return 'ee_frame'
-    if isinstance(exc, UnknownJointError):
-        return 'locked_joints'
-    for name in ('base_mass', 'base_com', 'base_inertia'):
-        if str(exc).startswith(name):
-            return name
-    return {'name': 'robot', 'urdf_path': 'urdf_path'}.get(next(iter(source)),
-                                                          'robot_description')
+#: The robot parameter of each ``load_robot`` argument whose name differs.
+_PARAMETER_OF_ARGUMENT = {'name': 'robot', 'urdf_string': 'robot_description'}
 
 
 @dataclass(frozen=True)

@@ -2,19 +2,37 @@
 
 
 class RobotConfigError(ValueError):
-    """A robot description cannot be built as asked (bad source, name, frame or joint)."""
+    """A robot description cannot be built as asked (bad source, name, frame or joint).
+
+    ``argument`` names the argument of :func:`~ffm_dynamics.core.robot.load_robot` at fault
+    (``'name'``, ``'urdf_path'``, ``'urdf_string'``, ``'ee_frame'``, ``'locked_joints'``,
+    ``'base_mass'``, ``'base_com'``, ``'base_inertia'``), or None when it is their mix.
+    """
+
+    argument = None
+
+    def __init__(self, message: str, argument=None):
+        super().__init__(message)
+        if argument is not None:
+            self.argument = argument
 
 
 class UnknownRobotError(RobotConfigError):
     """The robot name is not one of :data:`ffm_dynamics.core.robot.ROBOTS`."""
 
+    argument = 'name'
+
 
 class UnknownFrameError(RobotConfigError):
     """The end-effector frame is not a frame of the model."""
 
+    argument = 'ee_frame'
+
 
 class UnknownJointError(RobotConfigError):
     """A joint to lock is not an arm joint of the model."""
+
+    argument = 'locked_joints'
 
 
 class ParameterError(ValueError):

@@ -71,11 +71,12 @@ def _robots_dir():
     except importlib.metadata.PackageNotFoundError as exc:
         raise RobotConfigError(
             'robots by name need the example-robot-data package (pip install '
-            'example-robot-data); or pass urdf_path= or urdf_string=') from exc
+            'example-robot-data); or pass urdf_path= or urdf_string=', 'name') from exc
     for f in dist.files or ():
         if Path(f).parts[-3:] == ('share', 'example-robot-data', 'package.xml'):
             return Path(dist.locate_file(f)).parent / 'robots'
-    raise RobotConfigError('example-robot-data is installed but its robots folder is missing')
+    raise RobotConfigError('example-robot-data is installed but its robots folder is missing',
+                           'name')
 
 
 def _build(name, urdf_path, urdf_string):
@@ -93,17 +94,18 @@ def _build(name, urdf_path, urdf_string):
     if urdf_path is not None:
         path = Path(urdf_path)
         if not path.is_file():
-            raise RobotConfigError(f'URDF file not found: {str(path)!r}')
+            raise RobotConfigError(f'URDF file not found: {str(path)!r}', 'urdf_path')
         try:
             return pin.buildModelFromUrdf(str(path), root), str(path)
         except (RuntimeError, ValueError) as exc:
-            raise RobotConfigError(f'cannot parse URDF {str(path)!r}: {exc}') from exc
+            raise RobotConfigError(f'cannot parse URDF {str(path)!r}: {exc}',
+                                   'urdf_path') from exc
     if not isinstance(urdf_string, str) or not urdf_string.strip():
-        raise RobotConfigError('urdf_string is empty')
+        raise RobotConfigError('urdf_string is empty', 'urdf_string')
     try:
         return pin.buildModelFromXML(urdf_string, root), 'urdf_string'
     except (RuntimeError, ValueError) as exc:
-        raise RobotConfigError(f'cannot parse urdf_string: {exc}') from exc
+        raise RobotConfigError(f'cannot parse urdf_string: {exc}', 'urdf_string') from exc
 
 
 def _lock(model, locked):
@@ -127,19 +129,23 @@ def _override_base(model, base_mass, base_com, base_inertia):
     old = model.inertias[1]
     mass = old.mass if base_mass is None else float(base_mass)
     if not np.isfinite(mass) or mass <= 0.0:
-        raise RobotConfigError(f'base_mass={base_mass!r} must be finite and > 0 [kg]')
+        raise RobotConfigError(f'base_mass={base_mass!r} must be finite and > 0 [kg]',
+                               'base_mass')
     com = old.lever.copy() if base_com is None else np.asarray(base_com, dtype=float)
     if com.shape != (3,) or not np.all(np.isfinite(com)):
-        raise RobotConfigError(f'base_com={base_com!r} must be 3 finite numbers [m]')
+        raise RobotConfigError(f'base_com={base_com!r} must be 3 finite numbers [m]',
+                               'base_com')
     inertia = old.inertia.copy() if base_inertia is None else np.asarray(base_inertia, float)
     if inertia.shape == (3,):
         inertia = np.diag(inertia)
     if inertia.shape != (3, 3) or not np.all(np.isfinite(inertia)):
         raise RobotConfigError(
-            f'base_inertia={base_inertia!r} must be a diagonal 3-vector or a 3x3 [kg m^2]')
+            f'base_inertia={base_inertia!r} must be a diagonal 3-vector or a 3x3 [kg m^2]',
+            'base_inertia')
     if not np.allclose(inertia, inertia.T) or np.linalg.eigvalsh(inertia)[0] <= 0.0:
         raise RobotConfigError(
-            f'base_inertia={base_inertia!r} must be symmetric positive definite [kg m^2]')
+            f'base_inertia={base_inertia!r} must be symmetric positive definite [kg m^2]',
+            'base_inertia')
     model.inertias[1] = pin.Inertia(mass, com, inertia)
 
 
@@ -168,7 +174,7 @@ def load_robot(name=None, *, urdf_path=None, urdf_string=None, ee_frame=None,
     model = _lock(model, tuple(locked_joints))
     if ee_frame is None:
         if spec is None:
-            raise RobotConfigError('ee_frame is required when loading from a URDF')
+            raise RobotConfigError('ee_frame is required when loading from a URDF', 'ee_frame')
         ee_frame = spec.ee_frame
     if not model.existFrame(ee_frame):
         frames = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
