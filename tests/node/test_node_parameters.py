@@ -42,6 +42,16 @@ def test_bad_parameter_fails_start_up_with_its_name(args, name, allowed):
     assert "Traceback" not in process.output
 
 
+def test_an_empty_list_is_refused_with_the_sentinel_to_use():
+    """rclpy leaves a parameter given as [] unset (without a params file setting it, which
+    would win), so the node would run on an unset parameter: it refuses it by name."""
+    process = Process(dynamics_node_command()[:2] + ["-p", "locked_joints:=[]"])
+    assert process.wait(timeout=60) == 2, process.output
+    lines = process.output.strip().splitlines()
+    assert len(lines) == 1 and "'locked_joints'" in lines[0], process.output
+    assert "[none] locks none" in lines[0]
+
+
 def test_thresholds_change_at_run_time_validated_as_at_start_up():
     driver = NodeDriver()
     try:

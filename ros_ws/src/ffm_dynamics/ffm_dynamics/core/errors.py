@@ -2,31 +2,52 @@
 
 
 class RobotConfigError(ValueError):
-    """A robot description cannot be built as asked (bad source, name, frame or joint)."""
+    """A robot description cannot be built as asked (bad source, name, frame or joint).
+
+    ``argument`` names the argument of :func:`~ffm_dynamics.core.robot.load_robot` at fault
+    (``'name'``, ``'urdf_path'``, ``'urdf_string'``, ``'ee_frame'``, ``'locked_joints'``,
+    ``'base_mass'``, ``'base_com'``, ``'base_inertia'``), or None when it is their mix.
+    """
+
+    argument = None
+
+    def __init__(self, message: str, argument=None):
+        super().__init__(message)
+        if argument is not None:
+            self.argument = argument
 
 
 class UnknownRobotError(RobotConfigError):
     """The robot name is not one of :data:`ffm_dynamics.core.robot.ROBOTS`."""
 
+    argument = 'name'
+
 
 class UnknownFrameError(RobotConfigError):
     """The end-effector frame is not a frame of the model."""
+
+    argument = 'ee_frame'
 
 
 class UnknownJointError(RobotConfigError):
     """A joint to lock is not an arm joint of the model."""
 
+    argument = 'locked_joints'
+
 
 class ParameterError(ValueError):
-    """A :class:`~ffm_dynamics.core.dynamics.DynamicsCore` parameter is out of range.
+    """A parameter value that is not allowed: the core's thresholds, or any node parameter.
 
-    ``name`` is the parameter's name and ``value`` the rejected value.
+    ``name`` is the parameter's name, ``value`` the rejected value (None when not known) and
+    ``reason`` what is allowed; the message is the one line a user reads.
     """
 
-    def __init__(self, name, value, allowed):
-        super().__init__(f'{name}={value!r} is not allowed: {allowed}')
+    def __init__(self, name: str, value, reason: str):
+        shown = '' if value is None else f'value {value!r} is not allowed: '
+        super().__init__(f"parameter '{name}': {shown}{reason}")
         self.name = name
         self.value = value
+        self.reason = reason
 
 
 class InvalidStateError(ValueError):
