@@ -10,7 +10,8 @@ publishers match:
 
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
-used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
+used and published as the CDR bytes :mod:`ffm_dynamics.cdr_out` writes from the tick;
+``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
 (:mod:`ffm_dynamics.core`): the node is DDS glue around :class:`ffm_dynamics.session.Session`
 (shared with ``ffm-analyze``), which pairs, validates, ticks and counts; in the default tick
 mode the inputs are served by the lean loop of :mod:`ffm_dynamics.spin`. Nothing inside a
@@ -29,10 +30,9 @@ from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
 
+from .cdr_out import OutputWriter
 from .diagnostics import diagnostic_array
-from .outputs import fill_conditioning, fill_reduced_dynamics, fill_self_motion, new_outputs
 from .session import Rejected, Served, Session, Waiting
-from .stamps import stamp_from_ns
 from . import stopping
 from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import spin_until_stopped, spin_with_fast_inputs
@@ -74,8 +74,7 @@ class DynamicsNode(Node):
             decimation=self.params.reduced_dynamics_decimation,
             tick_mode=self.params.tick_mode, start_ns=self.get_clock().now().nanoseconds)
         self.health = self.session.health
-        self._outputs = new_outputs(self.robot.joint_names, self.robot.base_frame,
-                                    self.params.world_frame)
+        self._outputs = OutputWriter(self.robot.joint_names, self.robot.base_frame)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
 
         self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
@@ -144,14 +143,14 @@ class DynamicsNode(Node):
                                       throttle_duration_sec=LOG_THROTTLE)
 
     def _publish(self, served: Served):
-        conditioning, self_motion, reduced = self._outputs
-        tick, stamp = served.tick, stamp_from_ns(served.stamp_ns)
-        self._pub_conditioning.publish(fill_conditioning(conditioning, tick, stamp))
-        self._pub_self_motion.publish(fill_self_motion(self_motion, tick, stamp))
-        # The largest message (about 8 kB): filled and serialised only for a listener.
+        """Publish the tick's outputs as CDR bytes written from its arrays (no messages)."""
+        outputs, tick, stamp_ns = self._outputs, served.tick, served.stamp_ns
+        self._pub_conditioning.publish(outputs.conditioning(tick, stamp_ns))
+        self._pub_self_motion.publish(outputs.self_motion(tick, stamp_ns))
+        # The largest message (about 7 kB): written only for a listener.
         if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
-            reduced.header.frame_id = served.world_frame
-            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
+            self._pub_reduced.publish(
+                outputs.reduced_dynamics(tick, stamp_ns, served.world_frame))
         self.health.published()
 
     def _publish_diagnostics(self):

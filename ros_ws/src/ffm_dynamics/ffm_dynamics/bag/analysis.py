@@ -3,9 +3,9 @@
 The bag's messages are taken in log-time order (the order a recorder received them, the order
 ``ffm-replay`` sends them) and handed, as CDR bytes, to the node's own driver
 (:class:`~ffm_dynamics.session.Session`), which pairs, validates, ticks and counts exactly as
-the node does. Each tick is filled into the node's three output messages by the node's own
-:mod:`~ffm_dynamics.outputs` functions, stamped with the joint state's stamp and logged at
-the joint state's log time; the outputs are serialized by rclpy, with no DDS. Undecodable
+the node does. Each tick's three outputs are written as CDR bytes by the node's own
+:class:`~ffm_dynamics.cdr_out.OutputWriter`, stamped with the joint state's stamp and logged
+at the joint state's log time: the bag holds the bytes the node publishes. Undecodable
 bytes make the bag unusable (:class:`~ffm_dynamics.bag.bagio.BagError`).
 """
 
@@ -14,11 +14,9 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-from rclpy.serialization import serialize_message
 
-from ..outputs import fill_conditioning, fill_reduced_dynamics, fill_self_motion, new_outputs
+from ..cdr_out import OutputWriter
 from ..session import Rejected, Served, Session
-from ..stamps import stamp_from_ns
 from .bagio import BagError, add_topic, messages, open_bag, open_writer
 
 __all__ = ['BASE_TOPIC', 'CSV_COLUMNS', 'GOLDEN_COLUMNS', 'JOINT_TOPIC', 'OUTPUT_TYPES',
@@ -111,7 +109,7 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
     session = Session(core, robot.joint_names, world_frame=params.world_frame,
                       stale_timeout=params.stale_timeout,
                       decimation=params.reduced_dynamics_decimation)
-    outputs = new_outputs(robot.joint_names, robot.base_frame, params.world_frame)
+    outputs = OutputWriter(robot.joint_names, robot.base_frame)
     series = Series(tuple(robot.joint_names), rejected=session.health.rejected)
     with open_bag(bag) as reader:
         joint = _connection(reader, joint_topic, JOINT_TYPE)
@@ -132,18 +130,15 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
                     _refuse_undecodable(outcome, joint_topic, reader)
                 if not isinstance(outcome, Served):
                     continue
-                tick, stamp = outcome.tick, stamp_from_ns(outcome.stamp_ns)
-                series.add(outcome.stamp_ns, tick)
+                tick, stamp_ns = outcome.tick, outcome.stamp_ns
+                series.add(stamp_ns, tick)
                 if writer is None:
                     continue
-                writer.write(conns['conditioning'], log_ns,
-                             serialize_message(fill_conditioning(outputs[0], tick, stamp)))
-                writer.write(conns['self_motion'], log_ns,
-                             serialize_message(fill_self_motion(outputs[1], tick, stamp)))
+                writer.write(conns['conditioning'], log_ns, outputs.conditioning(tick, stamp_ns))
+                writer.write(conns['self_motion'], log_ns, outputs.self_motion(tick, stamp_ns))
                 if outcome.reduced_dynamics:
-                    outputs[2].header.frame_id = outcome.world_frame
-                    writer.write(conns['reduced_dynamics'], log_ns, serialize_message(
-                        fill_reduced_dynamics(outputs[2], tick, stamp)))
+                    writer.write(conns['reduced_dynamics'], log_ns, outputs.reduced_dynamics(
+                        tick, stamp_ns, outcome.world_frame))
         except BaseException:
             if writer is not None:
                 writer.abort()

@@ -1,5 +1,6 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The node's output messages, made once and refilled from a core ``Tick`` every tick.
+"""The reference of :mod:`ffm_dynamics.cdr_out`: the outputs as rclpy messages, filled field
+by field from a core ``Tick``.
 
 Large arrays are assigned whole (:func:`~ffm_dynamics.stamps.doubles`), never element by
 element. Generalized vectors are ordered ``[base linear (3), base angular (3), arm joints
@@ -9,7 +10,7 @@ element. Generalized vectors are ordered ``[base linear (3), base angular (3), a
 import numpy as np
 from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
-from .stamps import doubles
+from ffm_dynamics.stamps import doubles
 
 __all__ = ['fill_conditioning', 'fill_reduced_dynamics', 'fill_self_motion', 'new_outputs']
 
