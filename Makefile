@@ -43,10 +43,13 @@ demo: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
 
-# Both benches always run (the node's figures also when the core misses its ratio); the
-# status is the core's, whose ratio target bench_core.py checks.
+# Every bench always runs (the node's figures also when the core misses its ratio); the
+# status is the core's ratio target (bench_core.py) and the in-process cost per joint state
+# (bench_pipeline.py).
 bench: $(BUILD_STAMP)
-	$(ENV) { python bench/bench_core.py && core=0 || core=$$?; python bench/bench_node.py; exit $$core; }
+	$(ENV) { python bench/bench_core.py && core=0 || core=$$?; \
+		python bench/bench_pipeline.py && pipeline=0 || pipeline=$$?; \
+		python bench/bench_node.py; exit $$(( core || pipeline )); }
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log
