@@ -41,9 +41,13 @@ class NodeDriver:
     """
 
     def __init__(self, *ros_args, node_ns="/ffm_dynamics", joint_topic="joint_states",
-                 base_topic="base_state", probe_ns=PROBE_NS, command=None):
-        """``command``: the node's command line, if not ``dynamics_node_command(*ros_args)``."""
+                 base_topic="base_state", probe_ns=PROBE_NS, command=None,
+                 probe=(PROBE_JOINTS, PROBE_Q, PROBE_V)):
+        """``command``: the node's command line, if not ``dynamics_node_command(*ros_args)``;
+        ``probe``: ``(joint names, q, v)`` of the probe state, for a robot other than the
+        panda."""
         self.probe_ns = probe_ns
+        self.probe = probe
         self.process = Process(command or dynamics_node_command(*ros_args))
         self.listener = Listener(f"ffm_test_driver_{os.getpid()}")
         self.topics = {name: f"{node_ns}/{name}" for name in OUTPUTS}
@@ -77,8 +81,9 @@ class NodeDriver:
             if time.monotonic() > deadline:
                 raise TimeoutError("the node never answered the probe state\n"
                                    + self.process.output[-3000:])
-            self.base_pub.publish(odometry(PROBE_Q, PROBE_V, self.probe_ns))
-            self.joint_pub.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, self.probe_ns))
+            joints, q, v = self.probe
+            self.base_pub.publish(odometry(q, v, self.probe_ns))
+            self.joint_pub.publish(joint_state(joints, q, v, self.probe_ns))
             try:
                 self.listener.spin_until(answered, 0.5, "the probe's answers")
             except TimeoutError:

@@ -19,10 +19,11 @@ T0 = 1_800_000_000_000_000_000
 DT = 2_000_000  # 2 ms between ticks, as a 500 Hz robot
 
 
-def _config_core():
-    """The robot and thresholds of config/ffm_dynamics.yaml, read here from the file."""
+def _config_core(robot_name=None):
+    """The robot (``robot_name`` if given) and thresholds of config/ffm_dynamics.yaml, read
+    here from the file."""
     p = yaml.safe_load(CONFIG.read_text())["/**"]["ros__parameters"]
-    robot = load_robot(p["robot"], base_mass=p["base_mass"], base_com=p["base_com"],
+    robot = load_robot(robot_name or p["robot"], base_mass=p["base_mass"], base_com=p["base_com"],
                        base_inertia=p["base_inertia"])
     return robot, DynamicsCore(robot, sigma_c2=p["sigma_c2"], sigma_c3=p["sigma_c3"],
                                lambda_j=p["lambda_j"], hysteresis=p["hysteresis"])
@@ -80,6 +81,28 @@ def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
             assert out["conditioning"].header.frame_id == "panda_link0"
             assert out["reduced_dynamics"].header.frame_id == "world"
             assert list(out["self_motion"].joint_names) == list(robot.joint_names)
+    finally:
+        driver.close()
+
+
+def test_six_joint_arm_outputs_over_dds():
+    """n = 6: the self-motion arrays go out empty, everything else as the core's tick."""
+    robot, core = _config_core("ur5")
+    probe_q = np.array([0, 0, 0, 0, 0, 0, 1, 0, -1.5, 1.5, 0, 0.8, 0], dtype=float)
+    driver = NodeDriver("-p", "robot:=ur5", probe=(robot.joint_names, probe_q, np.zeros(12)))
+    try:
+        for k, (q, v) in enumerate(random_states(robot.model, 3, seed=5)):
+            ns = T0 + k * DT
+            driver.base(odometry(q, v, ns))
+            out = driver.tick(joint_state(robot.joint_names, q, v, ns))
+            if k == 0:
+                for _ in range(driver.probe_answers()):
+                    core.step(probe_q, np.zeros(12))
+            _assert_outputs_equal(out, core.step(q, v))
+            s = out["self_motion"]
+            assert len(s.n_hat) == len(s.k_hat) == len(s.z_a) == 0
+            assert list(s.joint_names) == list(robot.joint_names)
+            assert out["conditioning"].header.frame_id == robot.base_frame
     finally:
         driver.close()
 
