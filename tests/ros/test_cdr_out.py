@@ -19,7 +19,7 @@ from rclpy.serialization import deserialize_message
 
 from ffm_dynamics.bag.typestore import typestore
 from ffm_dynamics.cdr_out import OutputWriter
-from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS, Tier
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
 from ffm_dynamics.stamps import stamp_from_ns
 
 from helpers.output_messages import (fill_conditioning, fill_reduced_dynamics, fill_self_motion,
