@@ -54,7 +54,10 @@ def _assert_outputs_equal(out, tick):
                          ("m_hat", tick.m_hat), ("c_hat", tick.c_hat),
                          ("m_breve", tick.m_breve), ("c_breve", tick.c_breve),
                          ("c_c", tick.c_c)):
-        scale = max(1.0, float(np.abs(value).max()))
+        # c_c is zero up to round-off: its entries are sums of terms of c_hat's size that
+        # cancel, so they agree between two computations only at c_hat's scale (seen: 3e-11
+        # apart for the ur5, c_hat up to 900).
+        scale = max(1.0, float(np.abs(tick.c_hat if field == "c_c" else value).max()))
         np.testing.assert_allclose(_matrix(getattr(r, field)), value, rtol=TOL,
                                    atol=TOL * scale, err_msg=field)
     assert r.decoupling_residual == pytest.approx(tick.decoupling_residual, rel=TOL, abs=TOL)
@@ -98,7 +101,8 @@ def test_six_joint_arm_outputs_over_dds():
             if k == 0:
                 for _ in range(driver.probe_answers()):
                     core.step(probe_q, np.zeros(12))
-            _assert_outputs_equal(out, core.step(q, v))
+            _assert_outputs_equal(out, core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:],
+                                                                 v[6:])))
             s = out["self_motion"]
             assert len(s.n_hat) == len(s.k_hat) == len(s.z_a) == 0
             assert list(s.joint_names) == list(robot.joint_names)
