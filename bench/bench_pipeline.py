@@ -63,16 +63,37 @@ def inputs(robot, count):
     return pairs
 
 
+class TimedCore:
+    """The core, its ``step`` timed: the session's own share of pair + step is the rest."""
+
+    def __init__(self, core):
+        self.core = core
+        self.step_ns = 0
+
+    def step(self, q, v):
+        """``core.step(q, v)``, its duration kept in :attr:`step_ns`."""
+        start = time.perf_counter_ns()
+        tick = self.core.step(q, v)
+        self.step_ns = time.perf_counter_ns() - start
+        return tick
+
+    def reset(self):
+        """``core.reset()``."""
+        self.core.reset()
+
+
 def measure(robot, params, core, pairs, rounds):
-    """Per-joint-state timings [us] of each part, over ``rounds`` passes over ``pairs``."""
+    """Per-joint-state timings [us] of each part, over ``rounds`` passes over ``pairs``;
+    ``step`` is the core's share of ``pair_step``."""
     writer = OutputWriter(robot.joint_names, robot.base_frame)
     messages = new_outputs(robot.joint_names, robot.base_frame, params.world_frame)
     parts = ('decode', 'pair_step', 'write', 'fill', 'serialize')
-    timings = {part: [] for part in parts}
+    timings = {part: [] for part in (*parts, 'step')}
+    timed = TimedCore(core)
     clock = time.perf_counter_ns
     for _ in range(rounds):
         core.reset()
-        session = Session(core, robot.joint_names, world_frame=params.world_frame,
+        session = Session(timed, robot.joint_names, world_frame=params.world_frame,
                           stale_timeout=params.stale_timeout)
         for base_raw, joint_raw in pairs:
             t0 = clock()
@@ -98,6 +119,7 @@ def measure(robot, params, core, pairs, rounds):
             t5 = clock()
             for part, start, end in zip(parts, (t0, t1, t2, t3, t4), (t1, t2, t3, t4, t5)):
                 timings[part].append((end - start) * 1e-3)
+            timings['step'].append(timed.step_ns * 1e-3)
     return timings
 
 
@@ -126,6 +148,7 @@ def main(argv=None):
     print(f'{"":<40}{"median [us]":>12}')
     rows = (('decode (base + joint state CDR)', med['decode']),
             ('pair + step (Session)', med['pair_step']),
+            ('  of which DynamicsCore.step', med['step']),
             ('write: OutputWriter, 3 outputs', med['write']),
             ('  instead: fill 3 messages', med['fill']),
             ('  instead: rclpy serialize_message', med['serialize']),
@@ -137,7 +160,8 @@ def main(argv=None):
     met = total['bytes'] <= TARGET_US
     print(f'target: at most {TARGET_US:g} us per joint state: '
           + ('met' if met else f'NOT met, over by {total["bytes"] - TARGET_US:.1f} us, '
-             f'{med["pair_step"] / total["bytes"]:.0%} of it pair + step'))
+             f'of the total: pair + step {med["pair_step"] / total["bytes"]:.0%}, the core\'s '
+             f'step alone {med["step"] / total["bytes"]:.0%}'))
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps({
         'robot': robot.source, 'calls': calls, 'median_us': med, 'total_us': total,

@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_pipeline.py"
-PARTS = ("decode", "pair_step", "write", "fill", "serialize")
+PARTS = ("decode", "pair_step", "step", "write", "fill", "serialize")
 
 
 def test_pipeline_bench_reports_its_parts_and_its_verdict(tmp_path):
@@ -26,7 +26,7 @@ def test_pipeline_bench_reports_its_parts_and_its_verdict(tmp_path):
     assert figures["calls"] == 400
     med = figures["median_us"]
     assert all(med[part] > 0.0 for part in PARTS), med
-    assert figures["total_us"]["bytes"] > med["pair_step"]
+    assert figures["total_us"]["bytes"] > med["pair_step"] > med["step"]
 
 
 def test_pipeline_bench_refuses_a_bad_argument():
