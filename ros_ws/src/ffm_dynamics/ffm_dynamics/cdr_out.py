@@ -81,29 +81,27 @@ class _Layout:
         for text in texts:
             self.string(text)
 
-    def doubles(self, shape) -> int:
-        """Reserve a float64 array of ``shape`` (a fixed-size array: no length); return the
-        index of its view in :meth:`views`."""
+    def doubles(self, shape):
+        """Reserve a float64 array of ``shape`` (a fixed-size array: no length written)."""
         size = int(np.prod(shape, dtype=np.int64))
         if size:
             self._align(8)
         self._arrays.append((len(self.buf), shape))
         self.buf += bytes(8 * size)
-        return len(self._arrays) - 1
 
-    def sequence(self, shape) -> int:
-        """A ``float64[]`` of ``shape``'s size (its length written); the index of its view."""
+    def sequence(self, shape):
+        """Reserve a ``float64[]`` of ``shape``'s size, its length written."""
         self.count(int(np.prod(shape, dtype=np.int64)))
-        return self.doubles(shape)
+        self.doubles(shape)
 
-    def matrix(self, shape) -> int:
-        """``ffm_dynamics_msgs/Matrix`` of ``shape`` (rows, cols written); its view's index."""
+    def matrix(self, shape):
+        """Reserve an ``ffm_dynamics_msgs/Matrix`` of ``shape``, rows and cols written."""
         self.count(shape[0])
         self.count(shape[1])
-        return self.sequence(shape)
+        self.sequence(shape)
 
     def views(self) -> list:
-        """Writable NumPy views of the reserved arrays, in the order reserved."""
+        """Writable NumPy views of the reserved arrays, shaped as reserved, in that order."""
         dtype = np.dtype(self.endian + 'f8')
         return [np.frombuffer(self.buf, dtype, int(np.prod(shape, dtype=np.int64)),
                               offset).reshape(shape)
