@@ -226,7 +226,7 @@ def test_every_copied_file_exists_and_is_not_dockerignored():
 
 def test_copies_keep_the_repository_layout():
     """Each COPY puts its sources where they are in the repository, under one root, so
-    relative symlinks (ros_ws/src/ffm_dynamics/config -> ../../../config) and the Makefile's
+    relative symlinks (config -> ros_ws/src/ffm_dynamics/config) and the Makefile's
     relative paths hold in the image."""
     instrs = instructions()
     root = Path(copied_root(instrs))

@@ -5,20 +5,25 @@ A ``KeyboardInterrupt`` raised inside pybind11 turns into an unrelated ``Runtime
 therefore only requests (:mod:`ffm_dynamics.stopping`), checked by the loops.
 """
 
+import itertools
 import os
 import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
 pytest.importorskip("ffm_dynamics_msgs", reason="needs the built workspace (make build)")
 
+from ament_index_python.packages import get_package_prefix  # noqa: E402
 from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
 from helpers.listener import Listener  # noqa: E402
 from helpers.node_driver import dynamics_node_command  # noqa: E402
 from helpers.processes import Process, python_module  # noqa: E402
+from rclpy.qos import qos_profile_sensor_data  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
 
 from ffm_dynamics.stopping import SIGNALS, StopRequest  # noqa: E402
 
@@ -40,18 +45,17 @@ def test_a_signal_sets_the_request_and_raises_nothing(saved_handlers, signum):
     assert stop.requested
 
 
-def test_a_second_signal_ends_the_process_unless_told_otherwise():
+def test_a_repeated_signal_is_the_same_request():
+    """Ctrl-C then launch's forwarded SIGINT (or its SIGTERM): the process is not killed."""
     script = ("import os, signal, time\n"
               "from ffm_dynamics.stopping import StopRequest\n"
-              "stop = StopRequest(repeat_ends_process={}).install()\n"
-              "os.kill(os.getpid(), signal.SIGINT)\n"
-              "assert stop.sleep(5.0)\n"
-              "os.kill(os.getpid(), signal.SIGINT)\n"
-              "time.sleep(0.5)\n")
-    ended = subprocess.run([sys.executable, "-c", script.format(True)], timeout=60)
-    assert ended.returncode == -signal.SIGINT
-    ignored = subprocess.run([sys.executable, "-c", script.format(False)], timeout=60)
-    assert ignored.returncode == 0
+              "stop = StopRequest().install()\n"
+              "for signum in (signal.SIGINT, signal.SIGINT, signal.SIGTERM, signal.SIGINT):\n"
+              "    os.kill(os.getpid(), signum)\n"
+              "    assert stop.sleep(5.0)\n"
+              "time.sleep(0.2)\n")
+    ended = subprocess.run([sys.executable, "-c", script], timeout=60)
+    assert ended.returncode == 0
 
 
 def test_ctrl_c_under_full_load_ends_node_and_simulator_with_status_0():
@@ -89,3 +93,90 @@ def test_sigterm_ends_the_node_with_status_0():
         node.stop()
     assert code == 0, node.output
     print(f"ended {time.monotonic() - begin:.2f} s after SIGTERM")
+
+
+# Ctrl-C in a terminal reaches the whole process group and ros2 launch then forwards its own
+# SIGINT to each child: two SIGINTs milliseconds apart; launch escalates to SIGTERM on its own
+# timeout, which may fall into the shutdown of the first.
+REPEATS = {"two_sigints": (signal.SIGINT, signal.SIGINT),
+           "sigint_then_sigterm": (signal.SIGINT, signal.SIGTERM)}
+REPEAT_GAP = 0.005  # [s] between the two signals, as launch's forwarding is seen to be
+_RUNS = itertools.count()
+FIXTURE_BAG = Path(__file__).resolve().parents[1] / "data" / "sim_pass"
+
+
+def _script(name):
+    return str(Path(get_package_prefix("ffm_dynamics")) / "lib" / "ffm_dynamics" / name)
+
+
+@pytest.fixture(scope="module")
+def load():
+    """The simulator as fast as it goes: several kHz of joint and base states for everyone."""
+    sim = Process(python_module("ffm_dynamics.sim_node", "--ros-args", "-p", "real_time:=false",
+                                "-p", "publish_rate:=1000.0", "-r", "__node:=ffm_stop_load"))
+    listener = Listener(f"ffm_stop_load_{os.getpid()}")
+    listener.subscribe("/joint_states", JointState, qos_profile_sensor_data)
+    yield listener
+    listener.close()
+    assert sim.stop(timeout=20.0) == 0, sim.output
+
+
+def _busy(listener, process, topic, count=50):
+    """Wait until ``count`` more messages on ``topic`` came (the program is at work)."""
+    before = len(listener.messages[topic])
+    listener.spin_until(lambda: len(listener.messages[topic]) >= before + count
+                        or process.popen.poll() is not None, 60.0, f"{count} on {topic}")
+    assert process.popen.poll() is None, process.output
+
+
+def _start_under_load(name, load, tmp_path):
+    """``name`` started and at work while the simulator runs flat out."""
+    if name == "dynamics_node":
+        process = Process(dynamics_node_command())
+        load.subscribe("/ffm_dynamics/conditioning", Conditioning, qos_profile_sensor_data)
+        _busy(load, process, "/ffm_dynamics/conditioning")
+    elif name == "sim_node":
+        namespace = f"/stop_test_{next(_RUNS)}"  # no message of an earlier run counts
+        process = Process([_script("sim_node"), "--ros-args", "-p", "real_time:=false",
+                           "-r", f"__ns:={namespace}", "-r", "__node:=sim_under_test"])
+        load.subscribe(f"{namespace}/joint_states", JointState, qos_profile_sensor_data)
+        _busy(load, process, f"{namespace}/joint_states")
+    elif name == "ffm-replay":
+        process = Process([_script("ffm-replay"), FIXTURE_BAG, "--loop", "--rate", "5"])
+        load.spin_until(lambda: load.node.count_publishers("/joint_states") >= 2, 60.0,
+                        "ffm-replay publishing")
+        _busy(load, process, "/joint_states")
+    elif name == "ffm-record":
+        process = Process([_script("ffm-record"), tmp_path / "recorded", "--topics",
+                           "/joint_states", "/base_state"])
+        load.spin_until(lambda: load.node.count_subscribers("/joint_states") >= 2, 60.0,
+                        "ffm-record subscribed")
+        _busy(load, process, "/joint_states")
+    else:
+        process = Process(python_module("ffm_dynamics.demo", "--seconds", "120", "--output",
+                                        tmp_path / "plots"))
+        deadline = time.monotonic() + 60.0
+        while "sigma_G" not in process.output:
+            assert time.monotonic() < deadline and process.popen.poll() is None, \
+                process.output
+            time.sleep(0.1)
+    return process
+
+
+@pytest.mark.parametrize("signals", REPEATS.values(), ids=REPEATS.keys())
+@pytest.mark.parametrize("name", ["dynamics_node", "sim_node", "ffm-replay", "ffm-record",
+                                  "demo"])
+def test_a_repeated_stop_signal_under_load_ends_each_program_with_status_0(
+        load, tmp_path, name, signals):
+    process = _start_under_load(name, load, tmp_path)
+    try:
+        os.kill(process.popen.pid, signals[0])
+        time.sleep(REPEAT_GAP)
+        os.kill(process.popen.pid, signals[1])
+        begin = time.monotonic()
+        code = process.wait(timeout=20.0)
+        print(f"{name} ended {time.monotonic() - begin:.2f} s after the second signal")
+    finally:
+        process.stop()
+    assert code == 0, f"{name} exited {code}:\n{process.output}"
+    assert "Traceback" not in process.output, process.output

@@ -2,8 +2,9 @@
 
 What can break without ROS 2 installed is checked: every launch file is installed, every node
 it starts is an installed console script of this package, every parameter it sets is one
-that node declares, the default parameter file it names is installed, and its docstring's
-usage line lists exactly the launch arguments it declares.
+that node declares, the default parameter file it names is installed, its docstring's usage
+line lists exactly the launch arguments it declares, each with a description, and the input
+topics are remapped by launch arguments (``ros2 launch`` takes no ``--ros-args -r``).
 """
 
 import ast
@@ -18,10 +19,21 @@ from ffm_dynamics.sim_node import PARAMETERS as SIM_PARAMETERS
 
 SOURCE = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "ffm_dynamics" / "launch"
 LAUNCH_FILES = sorted(SOURCE.glob("*.launch.py"))
+# use_sim_time: every rclpy node declares it.
 DECLARED = {
-    "dynamics_node": {row[0] for row in ROBOT_PARAMETERS + DYNAMICS_PARAMETERS},
-    "sim_node": {row[0] for row in ROBOT_PARAMETERS + SIM_PARAMETERS},
+    "dynamics_node": {row[0] for row in ROBOT_PARAMETERS + DYNAMICS_PARAMETERS}
+    | {"use_sim_time"},
+    "sim_node": {row[0] for row in ROBOT_PARAMETERS + SIM_PARAMETERS} | {"use_sim_time"},
 }
+# The arguments a user of each launch file has, beyond those the node needs.
+ARGUMENTS = {
+    "ffm_dynamics.launch.py": {"params_file", "namespace", "robot", "joint_states_topic",
+                               "base_state_topic", "use_sim_time"},
+    "sim_demo.launch.py": {"params_file", "robot", "joint_states_topic", "base_state_topic",
+                           "use_sim_time"},
+}
+# The nodes' relative input (dynamics_node) or output (sim_node) topics.
+TOPICS = {"joint_states": "joint_states_topic", "base_state": "base_state_topic"}
 
 
 def _calls(tree, name):
@@ -77,3 +89,60 @@ def test_the_default_parameter_file_is_installed_and_the_usage_line_is_true(path
     usage = ast.get_docstring(tree).split("\n\n")[1]
     assert f"ros2 launch ffm_dynamics {path.name}" in usage
     assert set(re.findall(r"\[(\w+):=", usage)) == declared
+
+
+def _configuration(node):
+    """The launch argument a ``LaunchConfiguration('name')`` call reads, else None."""
+    if isinstance(node, ast.Call) and getattr(node.func, "id", None) == "LaunchConfiguration":
+        return ast.literal_eval(node.args[0])
+    return None
+
+
+def _resolved(tree, node):
+    return _assigned(tree).get(node.id, node) if isinstance(node, ast.Name) else node
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_every_argument_is_described_and_the_expected_ones_are_there(path):
+    tree = ast.parse(path.read_text())
+    arguments = {}
+    for call in _calls(tree, "DeclareLaunchArgument"):
+        description = _keywords(call).get("description")
+        assert description is not None, ast.literal_eval(call.args[0])
+        text = ast.literal_eval(description)
+        arguments[ast.literal_eval(call.args[0])] = text
+        assert len(text.split()) >= 3, (call.args[0], text)
+    assert set(arguments) == ARGUMENTS[path.name]
+    assert "--ros-args -r" not in ast.get_docstring(tree)
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_each_node_has_its_topics_remapped_by_the_launch_arguments(path):
+    tree = ast.parse(path.read_text())
+    for call in _calls(tree, "Node"):
+        remappings = _resolved(tree, _keywords(call)["remappings"])
+        pairs = {ast.literal_eval(pair.elts[0]): _configuration(_resolved(tree, pair.elts[1]))
+                 for pair in remappings.elts}
+        assert pairs == TOPICS, (ast.literal_eval(_keywords(call)["executable"]), pairs)
+
+
+def test_use_sim_time_reaches_the_node_and_in_the_demo_the_simulators_clock():
+    for path in LAUNCH_FILES:
+        tree = ast.parse(path.read_text())
+        for call in _calls(tree, "Node"):
+            executable = ast.literal_eval(_keywords(call)["executable"])
+            params = _resolved(tree, _keywords(call)["parameters"])
+            values = {ast.literal_eval(k): _configuration(_resolved(tree, v))
+                      for d in ast.walk(params) if isinstance(d, ast.Dict)
+                      for k, v in zip(d.keys, d.values)}
+            key = "use_sim_time" if executable == "dynamics_node" else "publish_clock"
+            assert values[key] == "use_sim_time", (path.name, executable, values)
+
+
+def test_the_demo_node_takes_its_model_from_the_simulators_description():
+    tree = ast.parse((SOURCE / "sim_demo.launch.py").read_text())
+    node = next(c for c in _calls(tree, "Node")
+                if ast.literal_eval(_keywords(c)["executable"]) == "dynamics_node")
+    values = {ast.literal_eval(k): v for d in ast.walk(_keywords(node)["parameters"])
+              if isinstance(d, ast.Dict) for k, v in zip(d.keys, d.values)}
+    assert ast.literal_eval(values["robot_description_topic"]) == "/robot_description"

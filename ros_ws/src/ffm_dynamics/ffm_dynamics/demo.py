@@ -168,7 +168,7 @@ class Demo:
     def run(self):
         """Start both nodes and watch them for ``--seconds``; Ctrl-C or SIGTERM ends early."""
         # Every signal only asks: the nodes, in sessions of their own, are always stopped.
-        stop = stopping.init(repeat_ends_process=False)
+        stop = stopping.init()
         params = str(self.args.params_file or Path(
             get_package_share_directory('ffm_dynamics')) / 'config' / 'ffm_dynamics.yaml')
         common = ['--ros-args', '--params-file', params]

@@ -105,6 +105,12 @@ DYNAMICS_PARAMETERS = (
      '(PM QoS, /dev/cpu_dma_latency) while the node runs; 0 = idle CPUs poll: the lowest '
      'latency, more power (needs root; refused: a warning); -1 = no request',
      {'lo': -1, 'hi': 1_000_000_000}),
+    ('robot_description_topic', '', S, 'topic (std_msgs/String, transient local) whose URDF '
+     'the model is built from, with the base overrides, instead of robot / urdf_path / '
+     'robot_description; no input is served until one arrives, a new one rebuilds the model; '
+     "'' = off", {}),
+    ('markers_rate', 30.0, D, 'rate of ~/markers (RViz MarkerArray), built only while '
+     'subscribed [Hz]', {'lo': 0.1, 'hi': 1000.0}),
 )
 
 THRESHOLD_NAMES = ('sigma_c2', 'sigma_c3', 'lambda_j', 'hysteresis')
@@ -145,9 +151,10 @@ def example_robot_name(node):
     return parameter_value(node, 'robot')
 
 
-def load_robot_from_parameters(node):
-    """Load the robot the parameters describe; raise :class:`ParameterError`."""
-    description = parameter_value(node, 'robot_description')
+def load_robot_from_parameters(node, urdf: str = ''):
+    """Load the robot the parameters describe, from the URDF XML ``urdf`` instead of the
+    robot's source parameters when given; raise :class:`ParameterError`."""
+    description = urdf or parameter_value(node, 'robot_description')
     urdf_path = parameter_value(node, 'urdf_path')
     name = parameter_value(node, 'robot')
     source = {}
@@ -182,7 +189,7 @@ def load_robot_from_parameters(node):
         name = _parameter_of(exc, source)
         value = parameter_value(node, name)
         if name == 'robot_description':
-            value = f'<{len(value)} characters of URDF>'
+            value = f'<{len(description)} characters of URDF>'
         elif isinstance(value, (list, tuple)):
             value = list(value)
         raise ParameterError(name, value, str(exc)) from exc
@@ -217,6 +224,8 @@ class DynamicsParameters:
     world_frame: str
     thread_priority: int
     cpu_dma_latency: int
+    robot_description_topic: str
+    markers_rate: float
 
     @property
     def thresholds(self):

@@ -82,7 +82,7 @@ def _serve_until_executor_due(node, subscriptions, wake_on, stop):
         next_full = time.monotonic() + FULL_SERVICE_PERIOD
         while context.ok() and not stop.requested:
             others_ready = wait_set.wait(_SERVICE_PERIOD_NS)
-            _take_all(subscriptions)
+            _take_all(subscriptions, stop)
             if others_ready or time.monotonic() >= next_full:
                 return True
     return False
@@ -146,13 +146,14 @@ class _WaitSet:
                                    for h in self._timers)
 
 
-def _take_all(subscriptions):
+def _take_all(subscriptions, stop):
     """Run the callback of every message ready on ``subscriptions``: rounds of one message per
     subscription, in the order given, until all are empty, so that a base state that arrived
     while a joint state was being served is taken before the next joint state, as the order of
-    arrival has it."""
+    arrival has it. A stop request ends the rounds: inputs faster than the node can serve
+    never leave the subscriptions empty."""
     took = True
-    while took:
+    while took and not stop.requested:
         took = False
         for sub in subscriptions:
             taken = sub.handle.take_message(sub.msg_type, sub.raw)

@@ -5,16 +5,20 @@ main thread happens to be. Inside pybind11 (an rclpy call converting its argumen
 message) that comes out as an unrelated ``RuntimeError``, "Unable to convert call argument",
 and a program stopped by Ctrl-C then fails. :func:`init` starts rclpy without its handlers and
 installs :class:`StopRequest`'s, which only set a flag: every loop of the project's programs
-waits at most a fraction of a second at a time and ends when the flag is set. Unless told
-otherwise, a second signal of the same kind ends the process at once (the default action), for
-a program that hangs. :func:`stop_process_group` is the other side: how the project's
-programs stop the ones they started.
+waits at most a fraction of a second at a time and ends when the flag is set. A repeated
+signal is the same request: a terminal's Ctrl-C reaches every process of its group and
+``ros2 launch`` then forwards its own SIGINT, so each node gets two a few milliseconds apart,
+and the second must not kill it in the middle of its shutdown. A program never escalates on
+its own; whoever started it does (launch sends SIGTERM, then SIGKILL, on its own timeouts).
+:func:`stop_process_group` is that other side: how the project's programs stop the ones they
+started.
 """
 
+import atexit
 import os
+import select
 import signal
 import subprocess
-import threading
 
 import rclpy
 from rclpy.signals import SignalHandlerOptions
@@ -25,35 +29,52 @@ SIGNALS = (signal.SIGINT, signal.SIGTERM)
 
 
 class StopRequest:
-    """Set once SIGINT or SIGTERM has arrived."""
+    """Set once SIGINT or SIGTERM has arrived; every later one is the same request (ignored)."""
 
-    def __init__(self, repeat_ends_process=True):
-        self._event = threading.Event()
-        self._repeat_ends_process = repeat_ends_process
+    def __init__(self):
+        # No lock may be taken in the handler: it runs in the main thread between two
+        # bytecodes, possibly inside a wait on that very lock (``threading.Event.set`` there
+        # deadlocks). A flag, and a pipe that sleepers select on, take none.
+        self._requested = False
+        self._wake_read, self._wake_write = os.pipe2(os.O_NONBLOCK | os.O_CLOEXEC)
 
-    def install(self):
+    def install(self) -> 'StopRequest':
         """Handle ``SIGNALS`` from now on (call from the main thread)."""
         for signum in SIGNALS:
             signal.signal(signum, self._handle)
+        atexit.register(_ignore_signals)
         return self
 
     def _handle(self, signum, frame):
-        if self._repeat_ends_process:
-            signal.signal(signum, signal.SIG_DFL)
-        self._event.set()
+        if not self._requested:
+            self._requested = True
+            os.write(self._wake_write, b'!')  # never read: it keeps every select woken
 
     @property
     def requested(self) -> bool:
-        return self._event.is_set()
+        """Whether a stop has been requested."""
+        return self._requested
 
     def sleep(self, seconds: float) -> bool:
         """Sleep ``seconds`` [s] or until the request is set; return whether it is."""
-        return self._event.wait(seconds)
+        if not self._requested:
+            select.select([self._wake_read], [], [], max(0.0, seconds))
+        return self._requested
 
 
-def init(args=None, repeat_ends_process=True) -> StopRequest:
+def _ignore_signals():
+    """At exit, ignore ``SIGNALS`` instead of handling them. The interpreter, finalizing
+    after the exit handlers, puts the default action (ending the process) back on every
+    signal with a Python handler, but leaves ignored ones ignored: a late repeat (launch
+    forwarding Ctrl-C) cannot kill the process in its last moments. ``signal.signal`` runs
+    the handlers of signals already pending before it changes one: none is lost."""
+    for signum in SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
+def init(args=None) -> StopRequest:
     """``rclpy.init`` without rclpy's signal handlers; the returned request has ours."""
-    stop = StopRequest(repeat_ends_process).install()
+    stop = StopRequest().install()
     rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     return stop
 

@@ -1,9 +1,13 @@
 """Start the reduced-dynamics node with a parameter file.
 
     ros2 launch ffm_dynamics ffm_dynamics.launch.py [params_file:=...] [namespace:=...]
-        [robot:=panda]
+        [robot:=panda] [joint_states_topic:=...] [base_state_topic:=...] [use_sim_time:=false]
 
-Remap the inputs with the usual ``--ros-args -r`` or by namespacing the robot's topics.
+The inputs are remapped by launch arguments, e.g. ``joint_states_topic:=/robot/joint_states
+base_state_topic:=/robot/odom``; relative names (the defaults ``joint_states`` and
+``base_state``) resolve in ``namespace``. ``ros2 launch`` takes no ``--ros-args``: remapping
+and parameters go through these arguments (``params_file`` for every other parameter).
+``ros2 launch ffm_dynamics ffm_dynamics.launch.py --show-args`` lists them.
 """
 
 from launch import LaunchDescription
@@ -23,10 +27,20 @@ def generate_launch_description():
                               description='namespace of the node and of its input topics'),
         DeclareLaunchArgument('robot', default_value='panda',
                               description='example-robot-data robot (panda, xarm7, ur5)'),
+        DeclareLaunchArgument('joint_states_topic', default_value='joint_states',
+                              description='input sensor_msgs/JointState topic of the arm'),
+        DeclareLaunchArgument('base_state_topic', default_value='base_state',
+                              description='input nav_msgs/Odometry topic of the base (pose '
+                                          'in the world, twist in the base frame)'),
+        DeclareLaunchArgument('use_sim_time', default_value='false',
+                              description='take the time from /clock (true or false)'),
         Node(
             package='ffm_dynamics', executable='dynamics_node', name='ffm_dynamics',
             namespace=LaunchConfiguration('namespace'), output='screen',
             parameters=[LaunchConfiguration('params_file'),
-                        {'robot': LaunchConfiguration('robot')}],
+                        {'robot': LaunchConfiguration('robot'),
+                         'use_sim_time': LaunchConfiguration('use_sim_time')}],
+            remappings=[('joint_states', LaunchConfiguration('joint_states_topic')),
+                        ('base_state', LaunchConfiguration('base_state_topic'))],
         ),
     ])

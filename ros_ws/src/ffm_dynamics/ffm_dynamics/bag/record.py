@@ -107,7 +107,7 @@ def _run(argv):
     topics = [t if t.startswith('/') else f'/{t}' for t in args.topics]
     writer = open_writer(args.output, args.storage)
     # Further signals are ignored too: what was received is always written and the bag closed.
-    stop = stopping.init(repeat_ends_process=False)
+    stop = stopping.init()
     node = rclpy.create_node(f'ffm_record_{os.getpid()}')
     executor = SingleThreadedExecutor()
     executor.add_node(node)

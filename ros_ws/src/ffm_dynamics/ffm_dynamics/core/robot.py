@@ -1,7 +1,10 @@
 """Loading a free-floating robot: an arm on a free-flyer base, as a Pinocchio model.
 
 The base body is the URDF's root link, attached to the world through a
-``pinocchio.JointModelFreeFlyer``. Configuration and velocity follow Pinocchio's free-flyer
+``pinocchio.JointModelFreeFlyer``. A fixed-base URDF roots in an anchor (``world``,
+``base_footprint``): a massless link fixed to the arm's base link. Such a root is dropped
+(repeatedly), so that the floating base is the arm's real base link and never a frame named
+like the world. Configuration and velocity follow Pinocchio's free-flyer
 conventions (see :mod:`ffm_dynamics.core.state`). Only kinematics and inertias are read: no
 geometry and no meshes are loaded. SI units throughout (REP 103).
 """
@@ -9,6 +12,7 @@ geometry and no meshes are loaded. SI units throughout (REP 103).
 from dataclasses import dataclass
 import importlib.metadata
 from pathlib import Path
+import xml.etree.ElementTree as ElementTree
 
 import numpy as np
 import pinocchio as pin
@@ -59,7 +63,8 @@ class RobotDescription:
 
     @property
     def base_frame(self):
-        """Name of the base body's frame (the URDF's root link), the frame of the base twist."""
+        """Name of the base body's frame (the URDF's root link once a fixed anchor is dropped),
+        the frame of the base twist."""
         return next(f.name for f in self.model.frames
                     if f.type == pin.FrameType.BODY and f.parentJoint == 1)
 
@@ -78,6 +83,48 @@ def _robots_dir():
     raise RobotConfigError('example-robot-data is installed but its robots folder is missing')
 
 
+def _is_massless(link) -> bool:
+    inertial = link.find('inertial')
+    mass = None if inertial is None else inertial.find('mass')
+    if mass is None:
+        return True
+    try:
+        return float(mass.get('value', '0')) == 0.0
+    except ValueError:
+        return False
+
+
+def _drop_anchor_roots(urdf: str) -> str:
+    """``urdf`` without its root link while that root is massless and attached to the rest by
+    one fixed joint only (a fixed-base robot's ``world`` or ``base_footprint`` anchor); the
+    joint goes too. Its placement does not matter: the base floats. Raises
+    :class:`RobotConfigError` when the XML does not parse."""
+    try:
+        robot = ElementTree.fromstring(urdf)
+    except ElementTree.ParseError as exc:
+        raise RobotConfigError(f'not well-formed XML: {exc}') from exc
+    dropped = False
+    while True:
+        links = {link.get('name'): link for link in robot.findall('link')}
+        joints = robot.findall('joint')
+        children = {j.find('child').get('link') for j in joints if j.find('child') is not None}
+        roots = [name for name in links if name not in children]
+        if len(roots) != 1:
+            break
+        out = [j for j in joints
+               if j.find('parent') is not None and j.find('parent').get('link') == roots[0]]
+        if len(out) != 1 or out[0].get('type') != 'fixed' or not _is_massless(links[roots[0]]):
+            break
+        robot.remove(links[roots[0]])
+        robot.remove(out[0])
+        dropped = True
+    return ElementTree.tostring(robot, encoding='unicode') if dropped else urdf
+
+
+def _from_xml(urdf: str, root) -> pin.Model:
+    return pin.buildModelFromXML(_drop_anchor_roots(urdf), root)
+
+
 def _build(name, urdf_path, urdf_string):
     """Build the free-flyer model from exactly one source; return it and a source label."""
     given = [s is not None for s in (name, urdf_path, urdf_string)]
@@ -89,19 +136,19 @@ def _build(name, urdf_path, urdf_string):
             raise UnknownRobotError(
                 f'unknown robot {name!r}; known robots: {", ".join(sorted(ROBOTS))}')
         path = _robots_dir() / ROBOTS[name].urdf
-        return pin.buildModelFromUrdf(str(path), root), f'example-robot-data:{name}'
+        return _from_xml(path.read_text(), root), f'example-robot-data:{name}'
     if urdf_path is not None:
         path = Path(urdf_path)
         if not path.is_file():
             raise RobotConfigError(f'URDF file not found: {str(path)!r}')
         try:
-            return pin.buildModelFromUrdf(str(path), root), str(path)
+            return _from_xml(path.read_text(), root), str(path)
         except (RuntimeError, ValueError) as exc:
             raise RobotConfigError(f'cannot parse URDF {str(path)!r}: {exc}') from exc
     if not isinstance(urdf_string, str) or not urdf_string.strip():
         raise RobotConfigError('urdf_string is empty')
     try:
-        return pin.buildModelFromXML(urdf_string, root), 'urdf_string'
+        return _from_xml(urdf_string, root), 'urdf_string'
     except (RuntimeError, ValueError) as exc:
         raise RobotConfigError(f'cannot parse urdf_string: {exc}') from exc
 
