@@ -1,8 +1,9 @@
 """The dynamics node's health: counts, rates and the ``/diagnostics`` status built from them.
 
-Levels: OK; WARN when the damped tier is in force or an input was stale or rejected since the
-last report; ERROR when the frozen tier is in force or no input arrived since the last
-report. Rates are messages per second over the period since the last report.
+Levels: OK; WARN while the node waits for its model (``waiting``), when the damped tier is
+in force or an input was stale or rejected since the last report; ERROR when the frozen
+tier is in force or no input arrived since the last report. Rates are messages per second
+over the period since the last report.
 """
 
 from collections import Counter
@@ -28,6 +29,10 @@ class Health:
         #: The real-time tuning in force, set by the node's main: how the process is
         #: scheduled (``thread_priority``) and the CPU latency request (``cpu_dma_latency``).
         self.tuning = {'scheduling': 'normal', 'cpu_dma_latency': 'no request'}
+        #: What the node waits for before it serves any input ('' = nothing): a WARN.
+        self.waiting = ''
+        #: Further key-values reported as they are (the robot_description's state).
+        self.notes = {}
         self._window = Counter()
         self._window_start_ns = start_ns
 
@@ -68,6 +73,7 @@ class Health:
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
             *self.tuning.items(),
+            *self.notes.items(),
         ]
         values += [(f'rejected.{reason}', str(count))
                    for reason, count in sorted(self.rejected.items())]
@@ -81,6 +87,8 @@ class Health:
         return array
 
     def _level(self, window, elapsed):
+        if self.waiting:
+            return DiagnosticStatus.WARN, self.waiting
         if elapsed > 0.0 and window['joint_states'] == 0:
             return DiagnosticStatus.ERROR, 'no joint_states input'
         if elapsed > 0.0 and window['base_state'] == 0:

@@ -8,6 +8,12 @@ publishers match:
 - ``base_state`` (``nav_msgs/Odometry``): base pose in the world, twist in the base frame
   (``child_frame_id``), i.e. Pinocchio's free-flyer velocity.
 
+With ``robot_description_topic`` set, the model is built from the URDF published there
+(``std_msgs/String``, transient local, as ``sim_node`` publishes ``/robot_description``):
+until one is usable, no input is served and ``/diagnostics`` warns "waiting for
+robot_description"; a new description rebuilds the model (the core starts afresh); an
+unusable one is refused with its reason in the log and ``/diagnostics``.
+
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
 used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
@@ -18,6 +24,7 @@ mode, served by the lean loop of :mod:`ffm_dynamics.spin`.
 
 import gc
 import sys
+from dataclasses import asdict
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -32,8 +39,10 @@ from .conversions import (InputError, base_state_from_cdr, fill_conditioning,
                           new_outputs, stamp_from_ns)
 from .core import DynamicsCore, InvalidStateError
 from .core import ParameterError as CoreParameterError
+from .core.tiers import Thresholds
 from .health import Health
 from .pairing import InputPairing
+from .robot_description import DescriptionSubscription
 from . import stopping
 from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import spin_until_stopped, spin_with_fast_inputs
@@ -69,23 +78,26 @@ class DynamicsNode(Node):
         super().__init__('ffm_dynamics', **kwargs)
         declare_robot_parameters(self)
         declare_dynamics_parameters(self)
-        self.robot = load_robot_from_parameters(self)
         self.params = read_dynamics_parameters(self)
         try:
-            self.core = DynamicsCore(self.robot, **self.params.thresholds)
+            Thresholds.validated(**self.params.thresholds)
         except CoreParameterError as exc:
             raise threshold_error(exc) from exc
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-
-        self._pairing = InputPairing(self.core, self.robot.joint_names,
-                                     self.params.stale_timeout)
-        self._base_frame = self.robot.base_frame
-        self._outputs = new_outputs(self.robot.joint_names, self._base_frame,
-                                    self.params.world_frame)
+        self.robot = self.core = None
         self._latest_joint_state = None
         self._decimation_count = 0
-        self.health = Health(f'{self.get_name()}: reduced dynamics', self.robot.source,
+        self.health = Health(f'{self.get_name()}: reduced dynamics', '',
                              self.get_clock().now().nanoseconds)
+        self._description = None
+        if self.params.robot_description_topic:
+            self._description = DescriptionSubscription(
+                self, self.params.robot_description_topic, self._core_for, self._use_core,
+                self.health.notes)
+            self.health.waiting = f'waiting for robot_description on {self._description.topic}'
+            self.get_logger().info(self.health.waiting)
+        else:
+            self._use_core(self._core_for(''))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
                                                        OUTPUT_QOS)
@@ -103,16 +115,41 @@ class DynamicsNode(Node):
         if self.params.tick_mode == 'timer':
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
+
+    def _core_for(self, urdf: str) -> DynamicsCore:
+        """A core for the robot the parameters describe, from the URDF XML ``urdf`` if given,
+        with the thresholds in force; raise :class:`ParameterError`."""
+        robot = load_robot_from_parameters(self, urdf)
+        thresholds = self.core.thresholds if self.core is not None else None
+        try:
+            return DynamicsCore(robot, **(asdict(thresholds) if thresholds is not None
+                                          else self.params.thresholds))
+        except CoreParameterError as exc:
+            raise threshold_error(exc) from exc
+
+    def _use_core(self, core: DynamicsCore):
+        """Serve inputs with ``core`` from now on (a new one: pairing and outputs anew)."""
+        self.core = core
+        self.robot = robot = core.robot
+        self._pairing = InputPairing(core, robot.joint_names, self.params.stale_timeout)
+        self._base_frame = robot.base_frame
+        self._outputs = new_outputs(robot.joint_names, self._base_frame,
+                                    self.params.world_frame)
+        self._latest_joint_state = None
+        self.health.hardware_id = robot.source
+        self.health.waiting = ''
         self.get_logger().info(
-            f'{self.robot.source}: {len(self.robot.joint_names)} arm joints, EE '
-            f'{self.robot.ee_frame!r}, tick on {self.params.tick_mode}, thresholds '
-            f'{self.params.thresholds}')
+            f'{robot.source}: {len(robot.joint_names)} arm joints, EE '
+            f'{robot.ee_frame!r}, base {robot.base_frame!r}, tick on {self.params.tick_mode}, '
+            f'thresholds {asdict(core.thresholds)}')
 
     def _on_set_parameters(self, parameters):
         """Validate a run-time change of the thresholds exactly as at start-up."""
         changes = {p.name: p.value for p in parameters if p.name in THRESHOLD_NAMES}
         if not changes:
             return SetParametersResult(successful=True)
+        if self.core is None:
+            return SetParametersResult(successful=False, reason=self.health.waiting)
         try:
             self.core.set_thresholds(**changes)
         except CoreParameterError as exc:
@@ -129,6 +166,8 @@ class DynamicsNode(Node):
     def _on_base_state(self, raw: bytes):
         """``base_state`` (``nav_msgs/Odometry`` CDR): pose in the world, twist in the base."""
         self.health.received('base_state')
+        if self.core is None:  # no model yet: nothing is served
+            return
         try:
             base = base_state_from_cdr(raw)
             notice = self._pairing.accept_base(base)
@@ -146,6 +185,8 @@ class DynamicsNode(Node):
     def _on_joint_state(self, raw: bytes):
         """``joint_states`` (``sensor_msgs/JointState`` CDR)."""
         self.health.received('joint_states')
+        if self.core is None:
+            return
         try:
             joints = joint_state_from_cdr(raw)
         except InputError as exc:

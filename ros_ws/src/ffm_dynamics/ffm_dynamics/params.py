@@ -60,7 +60,8 @@ B = ParameterType.PARAMETER_BOOL
 ROBOT_PARAMETERS = (
     ('robot', 'panda', S,
      f"example-robot-data robot by name ({', '.join(sorted(ROBOTS))}); used when urdf_path "
-     "and robot_description are empty", {}),
+     "and robot_description are empty; with robot_description_topic, its default ee_frame "
+     "and locked_joints apply to the description received", {}),
     ('urdf_path', '', S, 'URDF file of the robot (overrides robot)', {}),
     ('robot_description', '', S, 'URDF XML of the robot (overrides robot and urdf_path)', {}),
     ('ee_frame', '', S, "end-effector frame; '' = the robot's default", {}),
@@ -170,6 +171,12 @@ def load_robot_from_parameters(node, urdf: str = ''):
     locked = parameter_value(node, 'locked_joints')
     if locked is not None:
         locked = tuple(j for j in locked if j)
+    ee_frame = parameter_value(node, 'ee_frame') or None
+    if urdf and name in ROBOTS:
+        # A description from a topic is of the robot `robot` names (in sim_demo, the one
+        # simulated): its defaults apply where ee_frame and locked_joints are unset.
+        ee_frame = ee_frame or ROBOTS[name].ee_frame
+        locked = ROBOTS[name].locked_joints if locked is None else locked
     base_mass = parameter_value(node, 'base_mass')
     base = {}
     if base_mass:
@@ -183,8 +190,7 @@ def load_robot_from_parameters(node, urdf: str = ''):
             raise ParameterError('base_com', com, '3 numbers [m]')
         base = {'base_mass': base_mass, 'base_com': com, 'base_inertia': inertia}
     try:
-        return load_robot(**source, ee_frame=parameter_value(node, 'ee_frame') or None,
-                          locked_joints=locked, **base)
+        return load_robot(**source, ee_frame=ee_frame, locked_joints=locked, **base)
     except RobotConfigError as exc:
         name = _parameter_of(exc, source)
         value = parameter_value(node, name)

@@ -9,7 +9,10 @@ scripted pass near a singularity of :mod:`ffm_dynamics.sim.trajectory`, and publ
   [rad/s or m/s] and the tracker's torques as effort [N m or N];
 - ``base_state`` (``nav_msgs/Odometry``): the base pose in ``world_frame``, the base twist in
   the base frame (``child_frame_id`` = the base link's name), Pinocchio's free-flyer velocity;
-- ``/clock`` (``rosgraph_msgs/Clock``) when ``publish_clock`` is true.
+- ``/clock`` (``rosgraph_msgs/Clock``) when ``publish_clock`` is true;
+- ``/robot_description`` (``std_msgs/String``, reliable, transient local), once: the URDF of
+  the robot simulated, from which the dynamics node can build its model
+  (``robot_description_topic``).
 
 Every message of one publish carries the same stamp: the node's clock at start plus the
 simulated time, which follows the wall clock when ``real_time`` is true and runs ahead of it
@@ -33,6 +36,7 @@ from sensor_msgs.msg import JointState
 
 from . import stopping
 from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
+from .robot_description import publish_robot_description, urdf_of_parameters
 from .params import (B, D, DA, S, declare_robot_parameters, declare_table, example_robot_name,
                      load_robot_from_parameters, parameter_value)
 from .sim.mjcf import INTEGRATORS
@@ -105,6 +109,7 @@ class SimNode(Node):
         self.base_pub = self.create_publisher(Odometry, 'base_state', qos)
         self.clock_pub = (self.create_publisher(Clock, '/clock', qos)
                           if p['publish_clock'] else None)
+        self.description_pub = publish_robot_description(self, urdf_of_parameters(self))
         self.start_ns = self.get_clock().now().nanoseconds
         self.published = 0
         self.get_logger().info(

@@ -2,7 +2,8 @@
 # nu = Gamma_ext v = [v_c (3); w_b (3); nu_e_oplus (6); zeta (1 when n = 7)].
 # Generalized velocity v = [base linear (3) m/s, base angular (3) rad/s, arm joints (n) rad/s],
 # base twist in the base frame (Pinocchio free-flyer convention, REP 103, SI units).
-# header.stamp: stamp of the joint state this tick used. header.frame_id: the base frame.
+# header.stamp: stamp of the joint state this tick used. header.frame_id: the world frame,
+# that of v_c (base_state's header.frame_id, else the node's world_frame parameter).
 # All matrices are row-major (see Matrix.msg).
 
 std_msgs/Header header

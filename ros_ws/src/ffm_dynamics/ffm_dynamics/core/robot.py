@@ -19,7 +19,7 @@ import pinocchio as pin
 
 from .errors import RobotConfigError, UnknownFrameError, UnknownJointError, UnknownRobotError
 
-__all__ = ['ROBOTS', 'RobotDescription', 'RobotSpec', 'load_robot']
+__all__ = ['ROBOTS', 'RobotDescription', 'RobotSpec', 'example_urdf', 'load_robot']
 
 
 @dataclass(frozen=True)
@@ -83,6 +83,14 @@ def _robots_dir():
     raise RobotConfigError('example-robot-data is installed but its robots folder is missing')
 
 
+def example_urdf(name: str) -> Path:
+    """The URDF file of the example-robot-data robot ``name`` (a key of :data:`ROBOTS`)."""
+    if name not in ROBOTS:
+        raise UnknownRobotError(
+            f'unknown robot {name!r}; known robots: {", ".join(sorted(ROBOTS))}')
+    return _robots_dir() / ROBOTS[name].urdf
+
+
 def _is_massless(link) -> bool:
     inertial = link.find('inertial')
     mass = None if inertial is None else inertial.find('mass')
@@ -132,11 +140,7 @@ def _build(name, urdf_path, urdf_string):
         raise RobotConfigError('give exactly one of name, urdf_path, urdf_string')
     root = pin.JointModelFreeFlyer()
     if name is not None:
-        if name not in ROBOTS:
-            raise UnknownRobotError(
-                f'unknown robot {name!r}; known robots: {", ".join(sorted(ROBOTS))}')
-        path = _robots_dir() / ROBOTS[name].urdf
-        return _from_xml(path.read_text(), root), f'example-robot-data:{name}'
+        return _from_xml(example_urdf(name).read_text(), root), f'example-robot-data:{name}'
     if urdf_path is not None:
         path = Path(urdf_path)
         if not path.is_file():
