@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from core_cases import along, NO_FREEZE, rel_err, robot, states, ticks
-from ffm_dynamics.core import DynamicsCore
+from ffm_dynamics.core import DynamicsCore, load_robot
 
 # Round-off tolerance for quantities computed by a few products of O(1)-conditioned
 # 13 x 13 matrices: ~100 ulps of the entries' magnitude.
@@ -241,3 +241,23 @@ def test_c_hat_reproduces_rnea_in_reduced_coordinates(case):
         mass = pin.crba(model, data, q)
         expected = inv.T @ (c_v - mass @ inv @ (tick.gamma_ext_dot @ v))
         assert rel_err(tick.c_hat @ (tick.gamma_ext @ v), expected) < 1e-9
+
+
+@pytest.mark.parametrize("name", ["panda", "xarm7", "ur5"])
+def test_ee_pose_fields_are_pinocchio_forward_kinematics(name):
+    """ee_position_com = p_e - p_c (world axes) and ee_rotation = R_we, from Pinocchio's own
+    frame placement and centre of mass; the same float64 products: 1e-12 [m, -]."""
+    robot = load_robot(name)
+    core = DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.01)
+    rng = np.random.default_rng(11)
+    model = robot.model
+    for _ in range(5):
+        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
+        tick = core.step(q, rng.standard_normal(model.nv))
+        data = model.createData()
+        pin.framesForwardKinematics(model, data, q)
+        p_c = pin.centerOfMass(model, data, q)
+        np.testing.assert_allclose(tick.ee_position_com,
+                                   data.oMf[robot.ee_frame_id].translation - p_c, atol=1e-12)
+        np.testing.assert_allclose(tick.ee_rotation, data.oMf[robot.ee_frame_id].rotation,
+                                   atol=1e-12)

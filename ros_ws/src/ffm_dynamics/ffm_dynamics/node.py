@@ -16,7 +16,8 @@ unusable one is refused with its reason in the log and ``/diagnostics``.
 
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
-used; ``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
+used; ``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
+:mod:`ffm_dynamics.markers`) at ``markers_rate`` while subscribed. All numbers are the core's
 (:mod:`ffm_dynamics.core`): the node only validates, converts and publishes. Inputs are
 paired by :mod:`ffm_dynamics.pairing` (shared with ``ffm-analyze``) and, in the default tick
 mode, served by the lean loop of :mod:`ffm_dynamics.spin`.
@@ -33,6 +34,7 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from .conversions import (InputError, base_state_from_cdr, fill_conditioning,
                           fill_reduced_dynamics, fill_self_motion, joint_state_from_cdr,
@@ -41,6 +43,7 @@ from .core import DynamicsCore, InvalidStateError
 from .core import ParameterError as CoreParameterError
 from .core.tiers import Thresholds
 from .health import Health
+from .markers import build_markers
 from .pairing import InputPairing
 from .robot_description import DescriptionSubscription
 from . import stopping
@@ -63,6 +66,9 @@ INPUT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT,
 # Outputs: reliable, so recorders and controllers see every tick; a depth of 100 lets a
 # subscriber (a Python recorder) stall for 100 ms at 1 kHz before a sample is dropped.
 OUTPUT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# RViz: reliable, and only the newest array matters.
+MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Log a rejected input at most this often [s]; every rejection is still counted.
 LOG_THROTTLE = 2.0
@@ -105,6 +111,7 @@ class DynamicsNode(Node):
         self._pub_reduced = self.create_publisher(ReducedDynamics, '~/reduced_dynamics',
                                                   OUTPUT_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._pub_markers = self.create_publisher(MarkerArray, '~/markers', MARKER_QOS)
         # Base state first: when both are ready, the joint state then pairs with the newest.
         # Raw: the CDR bytes are read into arrays directly (see conversions).
         self.inputs = (
@@ -115,6 +122,7 @@ class DynamicsNode(Node):
         if self.params.tick_mode == 'timer':
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
+        self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
 
     def _core_for(self, urdf: str) -> DynamicsCore:
         """A core for the robot the parameters describe, from the URDF XML ``urdf`` if given,
@@ -136,6 +144,7 @@ class DynamicsNode(Node):
         self._outputs = new_outputs(robot.joint_names, self._base_frame,
                                     self.params.world_frame)
         self._latest_joint_state = None
+        self._last_tick = None
         self.health.hardware_id = robot.source
         self.health.waiting = ''
         self.get_logger().info(
@@ -218,6 +227,7 @@ class DynamicsNode(Node):
             self._reject(exc, 'joint_state_')
             return
         self.health.ticked(tick)
+        self._last_tick = tick
         self._publish(tick, stamp_from_ns(joints.stamp_ns))
 
     def _publish(self, tick, stamp):
@@ -231,6 +241,18 @@ class DynamicsNode(Node):
             if self._pub_reduced.get_subscription_count():
                 self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
         self.health.published()
+
+    def _publish_markers(self):
+        """``~/markers`` of the latest tick at the latest base pose, built only for a
+        listener (RViz)."""
+        tick = self._last_tick
+        if tick is None or not self._pub_markers.get_subscription_count():
+            return
+        q_base = self._pairing.bases[-1][1]
+        conditioning, _, reduced = self._outputs
+        self._pub_markers.publish(build_markers(tick, q_base[0:3], q_base[3:7],
+                                                reduced.header.frame_id,
+                                                conditioning.header.stamp))
 
     def _publish_diagnostics(self):
         now = self.get_clock().now()

@@ -64,6 +64,8 @@ class DynamicsCore:
         self._model = model
         self._data = model.createData()
         self._fid = robot.ee_frame_id
+        ee = model.frames[robot.ee_frame_id]
+        self._ee_joint, self._ee_placement = ee.parentJoint, ee.placement
         self._nq, self._nv = model.nq, model.nv
         self._redundant = n == 7
         self._mass = float(sum(inertia.mass for inertia in model.inertias))
@@ -160,6 +162,8 @@ class DynamicsCore:
         d_ag = pin.computeCentroidalMapTimeVariation(model, data, q, v)
         j_e = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
         dj_e = pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
+        # The kinematics above placed the joints at q and the CoM (data.com[0]).
+        o_m_e = data.oMi[self._ee_joint] * self._ee_placement
 
         # [Gamma_ext, Gamma_ext_dot] stacked (rows 0:3 CoM, 3:6 base rate, 6:12 nu_e_oplus,
         # 12 the ruler), so that one product serves a matrix and its derivative.
@@ -290,4 +294,5 @@ class DynamicsCore:
             'c': coriolis, 'm_hat': m_hat, 'c_hat': c_hat, 'm_breve': m_hat[3:12, 3:12],
             'c_breve': c_hat[3:12, 3:12], 'c_c': c_hat[3:12, :3],
             'decoupling_residual': residual, 'n_hat': n_hat, 'k_hat': k_hat, 'z_a': z_a,
-            'mu_k': mu_k, 'ruler_alignment': alpha})
+            'mu_k': mu_k, 'ruler_alignment': alpha,
+            'ee_position_com': o_m_e.translation - data.com[0], 'ee_rotation': o_m_e.rotation.copy()})

@@ -93,6 +93,10 @@ class Tick:
     """m_hat[-1, -1]: k_hat^T M k_hat unless frozen (0 for n = 6)."""
     ruler_alignment: float
     """z_a^T k(q), k(q) the current self-motion vector: 1 unless frozen (1 for n = 6)."""
+    ee_position_com: np.ndarray
+    """(3,) EE origin from the system CoM, world axes [m]: p_e - p_c."""
+    ee_rotation: np.ndarray
+    """(3, 3) EE orientation in the world, R_we."""
 
 
 _new = object.__new__
