@@ -50,7 +50,7 @@ CASES = {
 
 
 def _assert_one_line_error(done, prog, expected):
-    assert done.returncode == 1, done.stdout + done.stderr
+    assert done.returncode == 2, done.stdout + done.stderr  # a bad file, as a bad argument
     assert "Traceback" not in done.stderr
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, done.stderr

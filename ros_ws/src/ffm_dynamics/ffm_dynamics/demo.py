@@ -6,10 +6,10 @@ Starts ``sim_node`` (MuJoCo, the panda on a 100 kg bus tracking a pass near a si
 and ``dynamics_node``, each a process of its own talking over DDS, watches the node's
 outputs for ``--seconds`` with a terminal view that refreshes five times a second, stops
 both (also on Ctrl-C), and writes the plots of :mod:`ffm_dynamics.plots` to ``--output``.
-Exit status 0 when the node answered, 1 when it never did.
+Exit status 0 when the node answered, 1 when it never did, 2 with one line for a bad argument
+or parameter (a node's own line).
 """
 
-import argparse
 import subprocess
 import sys
 import time
@@ -23,6 +23,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from . import stopping
+from .cli import USAGE_STATUS, OneLineParser, exit_usage
 from .core import Tier
 from .conversions import stamp_to_ns
 from .plots import save_plots
@@ -146,14 +147,18 @@ class LiveView:
 
 
 def _parse(argv):
-    parser = argparse.ArgumentParser(prog='ffm-demo', description=__doc__.split('\n')[0])
+    parser = OneLineParser(prog='ffm-demo', description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=20.0, help='how long to watch [s]')
     parser.add_argument('--output', type=Path, default=Path('demo_output'),
                         help='folder for the plots')
     parser.add_argument('--params-file', type=Path, default=None,
                         help='parameters of both nodes (default: the installed '
                         'config/ffm_dynamics.yaml)')
-    return parser.parse_args(argv)
+    args = parser.parse_args(argv)
+    if args.params_file is not None and not args.params_file.is_file():
+        parser.error(f'--params-file {str(args.params_file)!r}: no such file; allowed: a YAML '
+                     'parameter file of the two nodes')
+    return args
 
 
 class Demo:
@@ -188,7 +193,10 @@ class Demo:
                     break
                 for child in self.children:
                     if child.popen.poll() is not None:
-                        raise RuntimeError(f'{child.name} ended early:\n{child.stop()}')
+                        output = child.stop()
+                        if child.popen.returncode == USAGE_STATUS:  # its one line says why
+                            exit_usage('ffm-demo', output.strip().splitlines()[-1])
+                        raise RuntimeError(f'{child.name} ended early:\n{output}')
                 executor.spin_once(timeout_sec=0.01)
                 if time.monotonic() >= next_draw:
                     view.update(elapsed, self.monitor)

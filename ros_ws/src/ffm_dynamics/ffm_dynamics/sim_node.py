@@ -35,6 +35,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from . import stopping
+from .cli import USAGE_STATUS
 from .conversions import joint_state_msg, odometry_msg, stamp_from_ns
 from .robot_description import publish_robot_description, urdf_of_parameters
 from .params import (B, D, DA, S, declare_robot_parameters, declare_table, example_robot_name,
@@ -166,7 +167,8 @@ def _serve(executor):
 
 
 def main(args=None):
-    """Console script ``sim_node``: returns 0 on a clean stop, 1 on a bad parameter."""
+    """Console script ``sim_node``: returns 0 on a clean stop, 2 with one line for a bad
+    parameter."""
     stop = stopping.init(args=args)
     node = None
     executor = SingleThreadedExecutor()
@@ -178,7 +180,7 @@ def main(args=None):
         node.run(stop)
     except ValueError as exc:
         print(f'sim_node: {exc}', file=sys.stderr)
-        return 1
+        return USAGE_STATUS
     finally:
         executor.shutdown(timeout_sec=1.0)
         if spinner.is_alive():

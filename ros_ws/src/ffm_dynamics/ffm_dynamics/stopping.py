@@ -21,7 +21,11 @@ import signal
 import subprocess
 
 import rclpy
+from rclpy import logging
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
+
+from .cli import exit_usage, prog_name, ros_arguments_error
 
 __all__ = ['SIGNALS', 'StopRequest', 'init', 'stop_process_group']
 
@@ -73,9 +77,19 @@ def _ignore_signals():
 
 
 def init(args=None) -> StopRequest:
-    """``rclpy.init`` without rclpy's signal handlers; the returned request has ours."""
+    """``rclpy.init`` without rclpy's signal handlers; the returned request has ours. A
+    command line rcl refuses (``-p name=value``, a missing ``--params-file``) ends the program
+    with one line and exit status 2 (:mod:`ffm_dynamics.cli`)."""
     stop = StopRequest().install()
-    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    # rcl logs its own "Failed to parse global arguments" before refusing: the one line below
+    # says it all. An rcl level given by --log-level is set by the init, over this one.
+    logging.set_logger_level('rcl', logging.LoggingSeverity.FATAL)
+    try:
+        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as exc:
+        exit_usage(prog_name(), ros_arguments_error(str(exc)))
+    if logging.get_logger_effective_level('rcl') == logging.LoggingSeverity.FATAL:
+        logging.set_logger_level('rcl', logging.LoggingSeverity.UNSET)
     return stop
 
 

@@ -11,7 +11,7 @@ the node does with the same parameter file (default: the package's
 ``/reduced_dynamics`` into the new bag ``OUT`` (rosbag2, metadata version 9), stamped with the
 joint states' stamps. ``OUT`` ending in ``.mcap`` or ``.db3`` names the bag directory without
 that suffix and picks the storage. ``--plot DIR`` writes the demo's plots, ``--csv FILE`` one
-row per tick. A bad bag or parameter: one line on stderr, exit 1.
+row per tick. A bad bag, argument or parameter: one line on stderr, exit 2.
 """
 
 import argparse
@@ -19,6 +19,7 @@ from pathlib import Path
 
 from ..params import ParameterError
 from .analysis import BASE_TOPIC, JOINT_TOPIC, analyze, write_csv
+from ..cli import OneLineParser
 from .bagio import STORAGES, BagError, run_cli
 from .params_file import default_params_file, load_dynamics
 
@@ -38,7 +39,7 @@ def output_bag(out: str, storage=None):
 
 
 def _parser():
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    parser = OneLineParser(prog=PROG, description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', help='input bag (directory, or its .mcap / .db3 file)')
     parser.add_argument('-o', '--output', required=True, help='output bag to create')
     parser.add_argument('--params-file', default=None,

@@ -15,6 +15,7 @@ from pathlib import Path
 from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer, WriterError
 from rosbags.rosbag2 import Reader
 
+from ..cli import USAGE_STATUS
 from .typestore import typestore
 
 __all__ = ['BagError', 'STORAGES', 'message_class', 'open_bag', 'messages', 'open_writer',
@@ -30,7 +31,12 @@ _DAMAGED = (ReaderError, OSError, EOFError, ValueError, KeyError, IndexError, st
 
 
 class BagError(Exception):
-    """A bag that cannot be used; the message is the one line the user reads."""
+    """A bag, file or argument that cannot be used; the message is the one line the user
+    reads, ``status`` the exit status: 2 as for any bad argument, 1 for a run that failed."""
+
+    def __init__(self, message: str, status: int = USAGE_STATUS):
+        super().__init__(message)
+        self.status = status
 
 
 def message_class(msgtype: str):
@@ -98,11 +104,11 @@ def _first_line(exc) -> str:
 
 
 def run_cli(prog: str, main, argv=None) -> int:
-    """Run ``main(argv)``; a :class:`BagError` becomes ``prog: error: ...`` and exit 1."""
+    """Run ``main(argv)``; a :class:`BagError` becomes ``prog: error: ...`` and its status."""
     try:
         return main(argv) or 0
     except BagError as exc:
         print(f'{prog}: error: {exc}', file=sys.stderr)
-        return 1
+        return exc.status
     except KeyboardInterrupt:
         return 130

@@ -8,7 +8,8 @@ every publisher offers reliable, best effort otherwise (so best-effort publisher
 too), transient local only when all of them offer it. Messages are written as the CDR bytes
 taken, logged at their receipt time on the ROS clock [ns]. Ctrl-C (SIGINT) or SIGTERM, or
 ``--duration`` seconds, ends the recording: what has been received is written, then the bag
-is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 1 with one line.
+is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 2 with one line
+for a bad argument.
 """
 
 import argparse
@@ -21,6 +22,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import stopping
+from ..cli import OneLineParser
 from .bagio import STORAGES, add_topic, message_class, open_writer, run_cli
 
 __all__ = ['Recorder', 'main', 'recording_qos']
@@ -81,7 +83,7 @@ class Recorder:
 
 
 def _parser():
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    parser = OneLineParser(prog=PROG, description=__doc__.split('\n\n')[0])
     parser.add_argument('output', help='bag directory to create')
     parser.add_argument('--topics', nargs='+', required=True, metavar='TOPIC',
                         help='absolute topic names to record')

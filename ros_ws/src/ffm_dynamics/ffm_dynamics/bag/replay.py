@@ -12,7 +12,7 @@ of a fresh DDS match is ready too before the first message (its first samples co
 otherwise); no subscriber in ``--wait-timeout`` seconds is an error. At the end it waits for
 reliable subscribers to acknowledge everything and stays half a second more for best-effort
 ones. ``--loop`` starts over at the end until interrupted (Ctrl-C or SIGTERM). Exit 0 when done
-or interrupted, 1 with one line for a bad bag.
+or interrupted; 2 with one line for a bad bag or argument, 1 when no subscriber came.
 """
 
 import argparse
@@ -25,6 +25,7 @@ from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import stopping
+from ..cli import OneLineParser
 from .bagio import BagError, message_class, messages, open_bag, run_cli
 
 __all__ = ['main']
@@ -41,7 +42,7 @@ LINGER = 0.5
 
 
 def _parser():
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    parser = OneLineParser(prog=PROG, description=__doc__.split('\n\n')[0])
     parser.add_argument('bag', help='bag to play (directory, or its .mcap / .db3 file)')
     parser.add_argument('--rate', type=float, default=1.0,
                         help='playback speed factor (2 = twice as fast) [-]')
@@ -77,7 +78,8 @@ def _wait_for_subscribers(publishers, count, timeout, stop):
         while pub.get_subscription_count() < count:
             if time.monotonic() > deadline:
                 raise BagError(f'timed out after {timeout} s waiting for {count} '
-                               f'subscriber(s) on {topic} (have {pub.get_subscription_count()})')
+                               f'subscriber(s) on {topic} (have {pub.get_subscription_count()})',
+                               status=1)
             if stop.sleep(POLL):
                 return
 
