@@ -18,6 +18,7 @@ from helpers.robot_io import joint_state, odometry  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
+from visualization_msgs.msg import MarkerArray  # noqa: E402
 
 from ffm_dynamics.core import load_robot  # noqa: E402
 from ffm_dynamics.core.robot import example_urdf  # noqa: E402
@@ -77,6 +78,7 @@ def test_the_node_waits_for_builds_from_refuses_and_rebuilds_on_the_description_
     try:
         listener.subscribe("/diagnostics", DiagnosticArray)
         listener.subscribe("/ffm_dynamics/conditioning", Conditioning)
+        listener.subscribe("/ffm_dynamics/markers", MarkerArray)  # a viewer from the start
         joints = listener.publisher("joint_states", JointState, RELIABLE)
         base = listener.publisher("base_state", Odometry, RELIABLE)
         description = listener.publisher(topic, String, ROBOT_DESCRIPTION_QOS)
@@ -98,6 +100,7 @@ def test_the_node_waits_for_builds_from_refuses_and_rebuilds_on_the_description_
                     and float(_values(status)["joint_states_rate_hz"]) > 0.0)
         listener.spin_until(waiting_report, 60.0, "a waiting report with inputs arriving")
         assert not listener.messages["/ffm_dynamics/conditioning"]  # nothing served
+        assert not listener.messages["/ffm_dynamics/markers"]
 
         description.publish(String(data="<robot name='x'><link name='a'>"))
         listener.spin_until(lambda: "refused" in _values(_status(listener)).get(
@@ -115,6 +118,7 @@ def test_the_node_waits_for_builds_from_refuses_and_rebuilds_on_the_description_
         listener.spin_until(ticked, 60.0, "a tick on the described xarm7")
         out = listener.messages["/ffm_dynamics/conditioning"][-1]
         assert out.header.frame_id == "link_base"  # the arm's base link, not the world anchor
+        listener.wait_for("/ffm_dynamics/markers", timeout=30.0)
 
         description.publish(String(data=example_urdf("ur5").read_text()))  # no link_eef
         listener.spin_until(lambda: "keeping the model" in _values(_status(listener)).get(

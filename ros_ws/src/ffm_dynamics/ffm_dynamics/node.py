@@ -89,7 +89,7 @@ class DynamicsNode(Node):
             Thresholds.validated(**self.params.thresholds)
         except CoreParameterError as exc:
             raise threshold_error(exc) from exc
-        self.robot = self.core = None
+        self.robot = self.core = self._last_tick = None
         self._latest_joint_state = None
         self._decimation_count = 0
         self.health = Health(f'{self.get_name()}: reduced dynamics', '',
