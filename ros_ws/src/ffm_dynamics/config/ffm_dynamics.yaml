@@ -13,6 +13,9 @@
     base_mass: 100.0          # [kg] bus replacing the base link; 0 = the URDF's own base
     base_com: [0.0, 0.0, 0.0] # [m] bus CoM in the base frame
     base_inertia: [10.0, 10.0, 10.0]  # [kg m^2] about the bus CoM, diagonal (3) or 3x3 (9)
+    # Take the model from this topic's URDF (std_msgs/String, transient local, e.g.
+    # /robot_description) instead of the source above; '' = off. sim_demo.launch.py sets it.
+    robot_description_topic: ""
 
     # Three-tier damped inverse of J_oplus, compared against sigma_G = sigma_min(Gamma).
     # For the panda on this bus sigma_min(J_oplus) spans about [0, 0.21].
@@ -27,6 +30,7 @@
     reduced_dynamics_decimation: 1   # publish ~/reduced_dynamics every N-th tick
     diagnostics_period: 1.0   # [s]
     world_frame: world        # frame of v_c when the base state's frame_id is empty
+    markers_rate: 30.0        # [Hz] ~/markers (RViz), built only while subscribed
     # SCHED_FIFO priority (1-99) of all the node's threads, for a low latency tail on a loaded
     # machine; needs CAP_SYS_NICE or an rtprio limit, else a warning. 0 = normal scheduling.
     thread_priority: 0

@@ -10,6 +10,8 @@ Exit status 0 when the node answered, 1 when it never did, 2 with one line for a
 or parameter (a node's own line).
 """
 
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -206,6 +208,11 @@ class Demo:
             rclpy.try_shutdown()
 
     def stop(self):
+        """End the nodes: all asked at once, so that their shutdowns overlap, then each waited
+        for (a repeated SIGINT is the same request to them)."""
+        for child in self.children:
+            if child.popen.poll() is None:
+                os.killpg(child.popen.pid, signal.SIGINT)
         for child in reversed(self.children):
             child.stop()
 

@@ -3,9 +3,10 @@
 
 A ``robot_description`` (URDF XML) is offered to a :class:`DescriptionIntake`, which builds
 what the caller computes with (the node's: its core, for the URDF with the base overrides)
-with the function it was given, and says what became of it: the first model, a new one (the caller resets what it computed with
-the old one), the same text again (a transient-local description delivered once more), or a
-refusal with a one-line reason, the model in use (or none) staying as it was.
+with the function it was given, and says what became of it: the first model, a new one (the
+caller resets what it computed with the old one), the same text again (a transient-local
+description delivered once more), or a refusal with a one-line reason, the model in use (or
+none) staying as it was.
 """
 
 from dataclasses import dataclass

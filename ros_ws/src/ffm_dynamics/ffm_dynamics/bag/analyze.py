@@ -14,7 +14,6 @@ that suffix and picks the storage. ``--plot DIR`` writes the demo's plots, ``--c
 row per tick. A bad bag, argument or parameter: one line on stderr, exit 2.
 """
 
-import argparse
 from pathlib import Path
 
 from ..params import ParameterError

@@ -12,7 +12,6 @@ is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 2 wi
 for a bad argument.
 """
 
-import argparse
 import os
 import sys
 import time

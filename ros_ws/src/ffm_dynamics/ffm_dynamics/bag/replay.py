@@ -15,7 +15,6 @@ ones. ``--loop`` starts over at the end until interrupted (Ctrl-C or SIGTERM). E
 or interrupted; 2 with one line for a bad bag or argument, 1 when no subscriber came.
 """
 
-import argparse
 import os
 import sys
 import time

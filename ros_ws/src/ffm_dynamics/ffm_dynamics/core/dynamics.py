@@ -295,4 +295,5 @@ class DynamicsCore:
             'c_breve': c_hat[3:12, 3:12], 'c_c': c_hat[3:12, :3],
             'decoupling_residual': residual, 'n_hat': n_hat, 'k_hat': k_hat, 'z_a': z_a,
             'mu_k': mu_k, 'ruler_alignment': alpha,
-            'ee_position_com': o_m_e.translation - data.com[0], 'ee_rotation': o_m_e.rotation.copy()})
+            'ee_position_com': o_m_e.translation - data.com[0],
+            'ee_rotation': o_m_e.rotation.copy()})
