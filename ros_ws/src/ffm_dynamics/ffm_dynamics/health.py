@@ -1,9 +1,10 @@
 """The dynamics session's health: counts, rates and the status built from them; no ROS here.
 
-Levels: OK; WARN while waiting for the first base state, when the damped tier is in force or
-an input was stale or rejected since the last report; ERROR when the frozen tier is in force
-or no input arrived since the last report. Rates are messages per second over the period
-since the last report. :mod:`ffm_dynamics.diagnostics` turns a report into ``/diagnostics``.
+Levels: OK; WARN while waiting for the model (a ``robot_description``) or for the first
+base state (``waiting_for``), when the damped tier is in force or an input was stale or
+rejected since the last report; ERROR when the frozen tier is in force or no input arrived
+since the last report. Rates are messages per second over the period since the last report.
+:mod:`ffm_dynamics.diagnostics` turns a report into ``/diagnostics``.
 """
 
 from collections import Counter
@@ -50,6 +51,8 @@ class Health:
         #: The real-time tuning in force, set by the node's main: how the process is
         #: scheduled (``thread_priority``) and the CPU latency request (``cpu_dma_latency``).
         self.tuning = {'scheduling': 'normal', 'cpu_dma_latency': 'no request'}
+        #: Further key-values reported as they are (the robot_description's state).
+        self.notes = {}
         self._window = Counter()
         self._window_start_ns = start_ns
 
@@ -99,6 +102,7 @@ class Health:
             ('waiting_for', self.waiting_for or 'nothing'),
             ('joint_states_before_base_state', str(self.waited)),
             *self.tuning.items(),
+            *self.notes.items(),
         ]
         values += [(f'rejected.{reason}', str(count))
                    for reason, count in sorted(self.rejected.items())]
@@ -107,6 +111,8 @@ class Health:
         return HealthReport(level, message, tuple(values))
 
     def _level(self, window, elapsed):
+        if self.waiting_for == 'robot_description':
+            return Level.WARN, 'waiting for robot_description'
         if elapsed > 0.0 and window['joint_states'] == 0:
             return Level.ERROR, 'no joint_states input'
         if self.waiting_for:

@@ -237,7 +237,8 @@ def _locked(value):
 ROBOT_PARAMETERS = (
     Param('robot', Type.STRING, 'panda',
           f"example-robot-data robot by name ({', '.join(sorted(ROBOTS))}); used when "
-          "urdf_path and robot_description are empty"),
+          "urdf_path and robot_description are empty; with robot_description_topic, its "
+          "default ee_frame and locked_joints apply to the description received"),
     Param('urdf_path', Type.STRING, '', "URDF file of the robot (overrides robot); '' = none"),
     Param('robot_description', Type.STRING, '',
           "URDF XML of the robot (overrides robot and urdf_path); '' = none"),
@@ -293,6 +294,12 @@ DYNAMICS_PARAMETERS = (
           'whole machine (PM QoS, /dev/cpu_dma_latency) while the node runs; 0 = idle CPUs '
           'poll: the lowest latency, more power (needs root; refused: a warning); -1 = no '
           'request', range=(-1, 1_000_000_000)),
+    Param('robot_description_topic', Type.STRING, '', 'topic (std_msgs/String, transient '
+          'local) whose URDF the model is built from, with the base overrides, instead of '
+          'robot / urdf_path / robot_description; no input is served until one arrives, a new '
+          "one rebuilds the model; '' = off"),
+    Param('markers_rate', Type.DOUBLE, 30.0, 'rate of ~/markers (RViz MarkerArray), built '
+          'only while subscribed [Hz]', range=(0.1, 1000.0)),
 )
 """The dynamics node's own parameters; only the thresholds may change at run time."""
 
@@ -307,9 +314,13 @@ def example_robot_name(values: dict) -> Optional[str]:
     return values['robot']
 
 
-def robot_from_values(values: dict):
-    """Load the robot the robot parameters describe; raise :class:`ParameterError`."""
-    if values['robot_description']:
+def robot_from_values(values: dict, urdf: str = ''):
+    """Load the robot the robot parameters describe, from the URDF XML ``urdf`` (a
+    description received on ``robot_description_topic``) instead of their source when
+    given; raise :class:`ParameterError`."""
+    if urdf:
+        source = {'urdf_string': urdf}
+    elif values['robot_description']:
         source = {'urdf_string': values['robot_description']}
     elif values['urdf_path']:
         source = {'urdf_path': values['urdf_path']}
@@ -320,6 +331,13 @@ def robot_from_values(values: dict):
         source = {'name': values['robot']}
     locked = tuple(values['locked_joints'])
     locked = None if locked == ROBOT_DEFAULT else () if locked == LOCK_NONE else locked
+    ee_frame = values['ee_frame'] or None
+    if urdf and values['robot'] in ROBOTS:
+        # A description from a topic is of the robot `robot` names (in sim_demo, the one
+        # simulated): its defaults apply where ee_frame and locked_joints are unset.
+        spec = ROBOTS[values['robot']]
+        ee_frame = ee_frame or spec.ee_frame
+        locked = spec.locked_joints if locked is None else locked
     base = {}
     if values['base_mass']:
         inertia = list(values['base_inertia'])
@@ -328,15 +346,14 @@ def robot_from_values(values: dict):
         base = {'base_mass': values['base_mass'], 'base_com': list(values['base_com']),
                 'base_inertia': inertia}
     try:
-        return load_robot(**source, ee_frame=values['ee_frame'] or None, locked_joints=locked,
-                          **base)
+        return load_robot(**source, ee_frame=ee_frame, locked_joints=locked, **base)
     except RobotConfigError as exc:
         # The argument at fault, else the robot's source (a joint the core cannot use).
         argument = exc.argument or next(iter(source))
         name = _PARAMETER_OF_ARGUMENT.get(argument, argument)
         value = values[name]
         if name == 'robot_description':
-            value = f'<{len(value)} characters of URDF>'
+            value = f"<{len(source['urdf_string'])} characters of URDF>"
         elif isinstance(value, tuple):
             value = list(value)
         raise ParameterError(name, value, str(exc)) from exc
@@ -362,6 +379,8 @@ class DynamicsParameters:
     world_frame: str
     thread_priority: int
     cpu_dma_latency: int
+    robot_description_topic: str
+    markers_rate: float
 
     @classmethod
     def from_values(cls, values: dict) -> 'DynamicsParameters':
@@ -374,12 +393,14 @@ class DynamicsParameters:
         return {name: getattr(self, name) for name in THRESHOLD_NAMES}
 
 
-def dynamics_core(values: dict):
+def dynamics_core(values: dict, urdf: str = '', thresholds: Optional[dict] = None):
     """``(robot, DynamicsParameters, DynamicsCore)`` from the dynamics node's checked
-    values; raise :class:`ParameterError` (the core checks the thresholds together)."""
-    robot = robot_from_values(values)
+    values, the robot from ``urdf`` when given (see :func:`robot_from_values`), the core with
+    ``thresholds`` when given (those in force at run time), else the values'; raise
+    :class:`ParameterError` (the core checks the thresholds together)."""
+    robot = robot_from_values(values, urdf)
     params = DynamicsParameters.from_values(values)
-    return robot, params, DynamicsCore(robot, **params.thresholds)
+    return robot, params, DynamicsCore(robot, **(thresholds or params.thresholds))
 
 
 def _readme_tables() -> str:

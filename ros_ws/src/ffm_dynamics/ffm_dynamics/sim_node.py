@@ -9,7 +9,10 @@ scripted pass near a singularity of :mod:`ffm_dynamics.sim.trajectory`, and publ
   [rad/s or m/s] and the tracker's torques as effort [N m or N];
 - ``base_state`` (``nav_msgs/Odometry``): the base pose in ``world_frame``, the base twist in
   the base frame (``child_frame_id`` = the base link's name), Pinocchio's free-flyer velocity;
-- ``/clock`` (``rosgraph_msgs/Clock``) when ``publish_clock`` is true.
+- ``/clock`` (``rosgraph_msgs/Clock``) when ``publish_clock`` is true;
+- ``/robot_description`` (``std_msgs/String``, reliable, transient local), once: the URDF of
+  the robot simulated, from which the dynamics node can build its model
+  (``robot_description_topic``).
 
 Every message of one publish carries the same stamp: the node's clock at start plus the
 simulated time, which follows the wall clock when ``real_time`` is true and runs ahead of it
@@ -32,8 +35,10 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from . import stopping
+from .cli import USAGE_STATUS
 from .stamps import stamp_from_ns
 from .state_messages import joint_state_msg, odometry_msg
+from .robot_description import publish_robot_description, urdf_of_parameters
 from .params import (ROBOT_PARAMETERS, UNSET_ARRAY, Param, ParameterError, Type, declare,
                      example_robot_name, is_unset_array, robot_from_values)
 from .sim.mjcf import INTEGRATORS
@@ -111,6 +116,7 @@ class SimNode(Node):
         self.base_pub = self.create_publisher(Odometry, 'base_state', qos)
         self.clock_pub = (self.create_publisher(Clock, '/clock', qos)
                           if p['publish_clock'] else None)
+        self.description_pub = publish_robot_description(self, urdf_of_parameters(p))
         self.start_ns = self.get_clock().now().nanoseconds
         self.published = 0
         self.step_failures = 0
@@ -174,8 +180,8 @@ def _serve(executor):
 
 
 def main(args=None):
-    """Console script ``sim_node``: returns 0 on a clean stop, 1 on a bad parameter or a
-    failed start-up."""
+    """Console script ``sim_node``: returns 0 on a clean stop, 2 with one line for a bad
+    parameter, 1 for a failed start-up."""
     stop = stopping.init(args=args)
     node = None
     executor = SingleThreadedExecutor()
@@ -187,7 +193,7 @@ def main(args=None):
         node.run(stop)
     except ParameterError as exc:
         print(f'sim_node: {exc}', file=sys.stderr)
-        return 1
+        return USAGE_STATUS
     except np.linalg.LinAlgError as exc:
         print(f'sim_node: numerical failure planning the pass: {exc}', file=sys.stderr)
         return 1
