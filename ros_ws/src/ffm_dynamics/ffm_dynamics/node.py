@@ -8,10 +8,17 @@ publishers match:
 - ``base_state`` (``nav_msgs/Odometry``): base pose in the world, twist in the base frame
   (``child_frame_id``), i.e. Pinocchio's free-flyer velocity.
 
+With ``robot_description_topic`` set, the model is built from the URDF published there
+(``std_msgs/String``, transient local, as ``sim_node`` publishes ``/robot_description``):
+until one is usable, no input is served and ``/diagnostics`` warns "waiting for
+robot_description"; a new description rebuilds the model (the core starts afresh); an
+unusable one is refused with its reason in the log and ``/diagnostics``.
+
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
 used and published as the CDR bytes :mod:`ffm_dynamics.cdr_out` writes from the tick;
-``/diagnostics`` every ``diagnostics_period``. All numbers are the core's
+``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
+:mod:`ffm_dynamics.markers`) at ``markers_rate`` while subscribed. All numbers are the core's
 (:mod:`ffm_dynamics.core`): the node is DDS glue around :class:`ffm_dynamics.session.Session`
 (shared with ``ffm-analyze``), which pairs, validates, ticks and counts; in the default tick
 mode the inputs are served by the lean loop of :mod:`ffm_dynamics.spin`. Nothing inside a
@@ -21,6 +28,7 @@ logged (at most every ``LOG_THROTTLE`` seconds), and the next input is served.
 
 import gc
 import sys
+from dataclasses import asdict
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -29,15 +37,22 @@ from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
 from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
 
 from .cdr_out import OutputWriter
 from .diagnostics import diagnostic_array
+from .health import Health
+from .markers import build_markers
+from .robot_description import DescriptionSubscription
 from .session import Rejected, Served, Session, Waiting
+from .stamps import stamp_from_ns
 from . import stopping
 from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import spin_until_stopped, spin_with_fast_inputs
-from .params import (DYNAMICS_NODE_PARAMETERS, THRESHOLD_NAMES, ParameterError, check_changes,
-                     declare, dynamics_core)
+from .core import DynamicsCore
+from .core.tiers import Thresholds
+from .params import (DYNAMICS_NODE_PARAMETERS, THRESHOLD_NAMES, DynamicsParameters,
+                     ParameterError, check_changes, declare, dynamics_core)
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 __all__ = ['DynamicsNode', 'main']
@@ -53,6 +68,9 @@ INPUT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT,
 # subscriber (a Python recorder) stall for 100 ms at 1 kHz before a sample is dropped.
 OUTPUT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# RViz: reliable, and only the newest array matters.
+MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Log a rejected input at most this often [s]; every rejection is still counted.
 LOG_THROTTLE = 2.0
 
@@ -65,17 +83,24 @@ class DynamicsNode(Node):
 
     def __init__(self, **kwargs):
         super().__init__('ffm_dynamics', **kwargs)
-        self.robot, self.params, self.core = dynamics_core(
-            declare(self, DYNAMICS_NODE_PARAMETERS))
-        self.add_on_set_parameters_callback(self._on_set_parameters)
-        self.session = Session(
-            self.core, self.robot.joint_names, world_frame=self.params.world_frame,
-            stale_timeout=self.params.stale_timeout,
-            decimation=self.params.reduced_dynamics_decimation,
-            tick_mode=self.params.tick_mode, start_ns=self.get_clock().now().nanoseconds)
-        self.health = self.session.health
-        self._outputs = OutputWriter(self.robot.joint_names, self.robot.base_frame)
+        self._values = declare(self, DYNAMICS_NODE_PARAMETERS)
+        self.params = DynamicsParameters.from_values(self._values)
+        Thresholds.validated(**self.params.thresholds)
+        self.robot = self.core = self.session = self._last_served = None
+        self._outputs = None
+        self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
+        self._description = None
+        if self.params.robot_description_topic:
+            self._description = DescriptionSubscription(
+                self, self.params.robot_description_topic, self._core_for, self._use_core,
+                self.health.notes)
+            self.health.waiting_for = 'robot_description'
+            self.get_logger().info(f'waiting for robot_description on '
+                                   f'{self._description.topic}')
+        else:
+            self._use_core(self._core_for(''))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
 
         self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
                                                        OUTPUT_QOS)
@@ -83,6 +108,7 @@ class DynamicsNode(Node):
         self._pub_reduced = self.create_publisher(ReducedDynamics, '~/reduced_dynamics',
                                                   OUTPUT_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._pub_markers = self.create_publisher(MarkerArray, '~/markers', MARKER_QOS)
         # Base state first: when both are ready, the joint state then pairs with the newest.
         # Raw: the session reads the CDR bytes into arrays directly (see ffm_dynamics.cdr).
         self.inputs = (
@@ -93,10 +119,31 @@ class DynamicsNode(Node):
         if self.params.tick_mode == 'timer':
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
+        self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
+
+    def _core_for(self, urdf: str) -> DynamicsCore:
+        """A core for the robot the parameters describe, from the URDF XML ``urdf`` if given,
+        with the thresholds in force; raise :class:`ParameterError`."""
+        thresholds = asdict(self.core.thresholds) if self.core is not None else None
+        return dynamics_core(self._values, urdf, thresholds)[2]
+
+    def _use_core(self, core: DynamicsCore):
+        """Serve inputs with ``core`` from now on: a new session (pairing and history anew),
+        the health counters carried on."""
+        self.core = core
+        self.robot = robot = core.robot
+        self.session = Session(
+            core, robot.joint_names, world_frame=self.params.world_frame,
+            stale_timeout=self.params.stale_timeout,
+            decimation=self.params.reduced_dynamics_decimation,
+            tick_mode=self.params.tick_mode, health=self.health)
+        self.health.waiting_for = 'base_state'
+        self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
+        self._last_served = None
         self.get_logger().info(
-            f'{self.robot.source}: {len(self.robot.joint_names)} arm joints, EE '
-            f'{self.robot.ee_frame!r}, tick on {self.params.tick_mode}, thresholds '
-            f'{self.params.thresholds}')
+            f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
+            f'base {robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
+            f'{asdict(core.thresholds)}')
 
     def _on_set_parameters(self, parameters):
         """Check a run-time change exactly as at start-up: each value against its row, then
@@ -105,6 +152,9 @@ class DynamicsNode(Node):
         changes = {p.name: p.value for p in parameters if p.name in THRESHOLD_NAMES}
         if not verdict.successful or not changes:
             return verdict
+        if self.core is None:
+            return SetParametersResult(successful=False,
+                                       reason='waiting for robot_description: no model yet')
         try:
             self.core.set_thresholds(**changes)
         except ParameterError as exc:
@@ -114,16 +164,23 @@ class DynamicsNode(Node):
 
     def _on_base_state(self, raw: bytes):
         """``base_state`` (``nav_msgs/Odometry`` CDR): pose in the world, twist in the base."""
+        if self.session is None:  # no model yet: nothing is served
+            self.health.received('base_state')
+            return
         rejected = self.session.base_state(raw)
         if rejected is not None:
             self._log_rejected(rejected)
 
     def _on_joint_state(self, raw: bytes):
         """``joint_states`` (``sensor_msgs/JointState`` CDR)."""
+        if self.session is None:
+            self.health.received('joint_states')
+            return
         self._handle(self.session.joint_state(raw))
 
     def _on_timer(self):
-        self._handle(self.session.on_timer(self.get_clock().now().nanoseconds))
+        if self.session is not None:
+            self._handle(self.session.on_timer(self.get_clock().now().nanoseconds))
 
     def _handle(self, outcome):
         if isinstance(outcome, Served):
@@ -151,12 +208,25 @@ class DynamicsNode(Node):
         if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
             self._pub_reduced.publish(
                 outputs.reduced_dynamics(tick, stamp_ns, served.world_frame))
+        self._last_served = served
         self.health.published()
+
+    def _publish_markers(self):
+        """``~/markers`` of the latest tick at the latest base pose, built only for a
+        listener (RViz)."""
+        served = self._last_served
+        if served is None or not self._pub_markers.get_subscription_count():
+            return
+        q_base = self.session.pairing.bases[-1][1]
+        self._pub_markers.publish(build_markers(served.tick, q_base[0:3], q_base[3:7],
+                                                served.world_frame,
+                                                stamp_from_ns(served.stamp_ns)))
 
     def _publish_diagnostics(self):
         now = self.get_clock().now()
+        source = self.robot.source if self.robot is not None else 'robot_description'
         self._pub_diagnostics.publish(diagnostic_array(
-            self.health.report(now.nanoseconds), self._diagnostics_name, self.robot.source,
+            self.health.report(now.nanoseconds), self._diagnostics_name, source,
             now.to_msg()))
 
 

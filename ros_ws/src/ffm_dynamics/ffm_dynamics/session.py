@@ -72,14 +72,17 @@ class Session:
     ``joint_names``; ``world_frame`` is the frame of ``v_c`` until a base state names one;
     ``stale_timeout`` [s] as in :mod:`ffm_dynamics.pairing` (and, in timer mode, the largest
     age of the held joint state); ``decimation`` [ticks] the period of ``reduced_dynamics``.
+    ``health`` carries the counters on from an earlier session (a node whose model was
+    rebuilt); by default they start afresh at ``start_ns``.
     """
 
     def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
-                 decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0):
+                 decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0,
+                 health: Optional[Health] = None):
         if tick_mode not in TICK_MODES:
             raise ValueError(f'tick_mode {tick_mode!r} is not one of {TICK_MODES}')
         self.pairing = InputPairing(core, joint_names, stale_timeout)
-        self.health = Health(start_ns)
+        self.health = Health(start_ns) if health is None else health
         self.health.waiting_for = 'base_state'
         self.world_frame = world_frame
         self.stale_timeout = stale_timeout

@@ -8,10 +8,10 @@ every publisher offers reliable, best effort otherwise (so best-effort publisher
 too), transient local only when all of them offer it. Messages are written as the CDR bytes
 taken, logged at their receipt time on the ROS clock [ns]. Ctrl-C (SIGINT) or SIGTERM, or
 ``--duration`` seconds, ends the recording: what has been received is written, then the bag
-is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 1 with one line.
+is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 2 with one line
+for a bad argument.
 """
 
-import argparse
 import os
 import sys
 import time
@@ -21,6 +21,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from .. import stopping
+from ..cli import OneLineParser
 from .bagio import STORAGES, add_topic, message_class, open_writer, run_cli
 
 __all__ = ['Recorder', 'main', 'recording_qos']
@@ -81,7 +82,7 @@ class Recorder:
 
 
 def _parser():
-    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.split('\n\n')[0])
+    parser = OneLineParser(prog=PROG, description=__doc__.split('\n\n')[0])
     parser.add_argument('output', help='bag directory to create')
     parser.add_argument('--topics', nargs='+', required=True, metavar='TOPIC',
                         help='absolute topic names to record')
@@ -107,7 +108,7 @@ def _run(argv):
     topics = [t if t.startswith('/') else f'/{t}' for t in args.topics]
     writer = open_writer(args.output, args.storage)
     # Further signals are ignored too: what was received is always written and the bag closed.
-    stop = stopping.init(repeat_ends_process=False)
+    stop = stopping.init()
     node = rclpy.create_node(f'ffm_record_{os.getpid()}')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
