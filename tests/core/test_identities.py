@@ -47,6 +47,14 @@ def test_jacobian_center_of_mass_is_r_wb_times_e_minus_p_bc_x_jbar_v(case):
         assert rel_err(expected, pin.jacobianCenterOfMass(model, data, q)) < ROUND_OFF
 
 
+def test_ee_pose_relative_to_com_equals_pinocchio_placements(case):
+    desc = robot(*case)
+    for q, v, tick, model, data in _each(*case):
+        o_e = data.oMf[desc.ee_frame_id]
+        assert rel_err(tick.ee_position_com, o_e.translation - data.com[0]) < ROUND_OFF
+        assert rel_err(tick.ee_rotation, o_e.rotation) < ROUND_OFF
+
+
 def _g_matrices(model, data, robot_desc):
     """G_vc (6x3) and G_wb (6x3) from Pinocchio placements."""
     o_e = data.oMf[robot_desc.ee_frame_id]

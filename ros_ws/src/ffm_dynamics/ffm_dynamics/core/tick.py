@@ -93,6 +93,10 @@ class Tick:
     """m_hat[-1, -1]: k_hat^T M k_hat unless frozen (0 for n = 6)."""
     ruler_alignment: float
     """z_a^T k(q), k(q) the current self-motion vector: 1 unless frozen (1 for n = 6)."""
+    ee_position_com: np.ndarray
+    """(3,) p_e - p_c: EE origin from the system CoM, world axes [m]."""
+    ee_rotation: np.ndarray
+    """(3, 3) R_we: the EE frame's orientation in the world."""
 
 
 _new = object.__new__
@@ -103,7 +107,7 @@ def tick_from_fields(fields):
     """The :class:`Tick` equal to ``Tick(**fields)``; ``fields`` must name every field once.
 
     The generated ``__init__`` of a frozen dataclass pays an ``object.__setattr__`` per field,
-    about 6 us for the 37 fields; here the dict (which the caller gives up) becomes the
+    about 6 us for the 39 fields; here the dict (which the caller gives up) becomes the
     instance's ``__dict__`` in one call.
     """
     tick = _new(Tick)
