@@ -7,7 +7,8 @@ SHELL := /bin/bash
 VENV_STAMP := .venv/.ffm-installed
 BUILD_STAMP := ros_ws/install/.ffm-built
 WS_SOURCES := $(shell find ros_ws/src -name package.xml -o -name CMakeLists.txt \
-	-o -name '*.msg' -o -name setup.py -o -name setup.cfg -o -name '*.launch.py' 2>/dev/null) \
+	-o -name '*.msg' -o -name setup.py -o -name setup.cfg -o -name '*.launch.py' \
+	-o -name '*.cpp' 2>/dev/null) \
 	$(wildcard config/*.yaml)
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
@@ -31,7 +32,9 @@ $(VENV_STAMP): requirements.txt tools/setup_venv.sh tools/patch_ros_wheels.py
 
 build: $(BUILD_STAMP)
 
-$(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES)
+# The toolchain check first: what the compiled tick needs, missing, is one line, not CMake's.
+$(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES) tools/check_toolchain.sh
+	$(ENV) bash tools/check_toolchain.sh
 	$(ENV) cd ros_ws && colcon build --symlink-install --event-handlers console_cohesion- \
 		--cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$$(command -v python)"
 	touch $@

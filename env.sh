@@ -31,6 +31,17 @@ if [ -f "$_ffm_root/.venv/bin/activate" ]; then
       *) export CMAKE_PREFIX_PATH="$_ffm_root/.venv${CMAKE_PREFIX_PATH:+:$CMAKE_PREFIX_PATH}" ;;
     esac
   fi
+  # The pin wheel (when pip installed it) ships Pinocchio's, Boost's and Eigen's CMake packages
+  # in a cmeel prefix: the compiled tick (ffm_dynamics_core_cpp) builds against those.
+  for _ffm_cmeel in "$_ffm_root"/.venv/lib/python3*/site-packages/cmeel.prefix; do
+    if [ -d "$_ffm_cmeel" ]; then
+      case ":${CMAKE_PREFIX_PATH:-}:" in
+        *":$_ffm_cmeel:"*) ;;
+        *) export CMAKE_PREFIX_PATH="${CMAKE_PREFIX_PATH:+$CMAKE_PREFIX_PATH:}$_ffm_cmeel" ;;
+      esac
+    fi
+  done
+  unset _ffm_cmeel
 fi
 
 if [ -f "$_ffm_root/ros_ws/install/local_setup.bash" ]; then

@@ -3,8 +3,11 @@
 The floor is what a tick cannot avoid, measured in the same run: the Pinocchio calls (crba,
 computeCoriolisMatrix, computeCentroidalMapTimeVariation, getFrameJacobian,
 getFrameJacobianTimeVariation) plus one SVD of J_oplus (full) and one of Gamma (values only),
-through the same LAPACK routines step() uses. Prints medians and ratios for the panda on a
-100 kg bus, and writes them to bench/results/core.json.
+through the same LAPACK routines step() uses, called from Python. step() is the compiled tick;
+the target is TARGET x the floor in every tier. Also reported: the compiled floor (the same
+calls made inside the compiled tick, ``CompiledTick.unavoidable``) and the NumPy reference's
+step() (``ReferenceCore``). Prints medians and ratios for the panda on a 100 kg bus, and writes
+them to bench/results/core.json.
 """
 
 import json
@@ -18,8 +21,10 @@ import pinocchio as pin
 
 from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS, Tier
 from ffm_dynamics.core.linalg import singular_values, svd_full
+from ffm_dynamics.core.reference import ReferenceCore
+from ffm_dynamics_core_cpp import CompiledTick
 
-TARGET = 4.0
+TARGET = 1.5
 ROUNDS, CALLS = 7, 400
 RESULTS = Path(__file__).resolve().parent / 'results' / 'core.json'
 
@@ -97,15 +102,20 @@ def main():
     robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
     model, fid = robot.model, robot.ee_frame_id
     found = tier_states(robot, thresholds)
-    cores = {}
+    cores, references = {}, {}
     for tier, (q, v) in found.items():
-        core = DynamicsCore(robot, **thresholds)
-        if tier == Tier.FROZEN:
-            core.step(*found[Tier.EXACT])
-        assert core.step(q, v).tier == tier
-        cores[tier] = core
+        for kind, out in ((DynamicsCore, cores), (ReferenceCore, references)):
+            core = kind(robot, **thresholds)
+            if tier == Tier.FROZEN:
+                core.step(*found[Tier.EXACT])
+            assert core.step(q, v).tier == tier
+            out[tier] = core
     q0, v0 = found[Tier.EXACT]
     floor = floor_fn(robot, q0, v0)
+    compiled = CompiledTick(model, fid, tuple(Tier))
+    compiled.set_thresholds(thresholds['sigma_c2'], thresholds['sigma_c3'],
+                            thresholds['lambda_j'], 0.0)
+    compiled.step(q0, v0)  # the J_oplus and Gamma its floor's SVDs take
     data = model.createData()
     n_ref = cores[Tier.EXACT].step(q0, v0).n_hat
     dt = 1e-6
@@ -122,10 +132,13 @@ def main():
     def map_only():
         pin.computeCentroidalMap(model, data, q0)
 
-    timings = {key: [] for key in ('floor', 'fd', 'dot_pin', 'map', *[t.name for t in Tier])}
     steps = {t.name: (lambda c=cores[t], s=found[t]: c.step(*s)) for t in Tier}
+    steps.update({f'reference {t.name}': (lambda c=references[t], s=found[t]: c.step(*s))
+                  for t in Tier})
+    timings = {key: [] for key in ('floor', 'floor_compiled', 'fd', 'dot_pin', 'map', *steps)}
     for _ in range(ROUNDS):
         median_us(floor, timings['floor'])
+        median_us(lambda: compiled.unavoidable(q0, v0), timings['floor_compiled'])
         for name, fn in steps.items():
             median_us(fn, timings[name])
         median_us(fd_gamma_ext_dot, timings['fd'])
@@ -136,13 +149,20 @@ def main():
     print('ffm_dynamics core bench: panda on a 100 kg bus, median of '
           f'{ROUNDS * CALLS} calls each, same run')
     print(f'{"":<22}{"median [us]":>12}{"x floor":>10}')
-    print(f'{"floor":<22}{med["floor"]:>12.1f}{1.0:>10.2f}')
-    ratios = {}
+    print(f'{"floor":<22}{med["floor"]:>12.1f}{1.0:>10.2f}  (Pinocchio calls + SVDs, from Python)')
+    print(f'{"compiled floor":<22}{med["floor_compiled"]:>12.1f}'
+          f'{med["floor_compiled"] / med["floor"]:>10.2f}  (the same calls, in C++)')
+    ratios, reference_ratios = {}, {}
     for tier in Tier:
         ratios[tier.name] = med[tier.name] / med['floor']
         verdict = 'ok' if ratios[tier.name] <= TARGET else f'OVER {TARGET:g}x'
         print(f'{"step() " + tier.name:<22}{med[tier.name]:>12.1f}{ratios[tier.name]:>10.2f}'
               f'  {verdict}')
+    for tier in Tier:
+        key = f'reference {tier.name}'
+        reference_ratios[tier.name] = med[key] / med['floor']
+        print(f'{"NumPy " + tier.name:<22}{med[key]:>12.1f}{reference_ratios[tier.name]:>10.2f}'
+              '  (ReferenceCore.step())')
     analytic = med['dot_pin'] - med['map'] + med['EXACT'] - med['FROZEN']
     print(f'{"Gamma_ext_dot FD":<22}{med["fd"]:>12.1f}'
           '  (2 evaluations of Gamma_ext at q +- v dt)')
@@ -152,6 +172,8 @@ def main():
     RESULTS.write_text(json.dumps({
         'robot': 'panda, 100 kg bus diag(10, 10, 10)', 'thresholds': thresholds,
         'median_us': med, 'ratio_to_floor': ratios, 'target_ratio': TARGET,
+        'compiled_floor_ratio': med['floor_compiled'] / med['floor'],
+        'reference_ratio_to_floor': reference_ratios,
         'gamma_ext_dot_us': {'finite_difference': med['fd'], 'analytic': analytic},
         'python': platform.python_version(), 'pinocchio': pin.__version__,
         'numpy': np.__version__, 'machine': platform.machine(),

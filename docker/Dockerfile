@@ -25,10 +25,13 @@ ARG USER_GID=1000
 # python3-yaml: the system path takes PyYAML from the system. ros-jazzy-pinocchio,
 # python3-scipy, python3-matplotlib: built against the system NumPy, which the ROS message
 # extensions need; setup_venv.sh takes them from the system and the rest from pip.
+# python3-dev, libboost-python-dev, libeigen3-dev: the compiled tick (ffm_dynamics_core_cpp)
+# builds against ros-jazzy-pinocchio's C++ package and the Boost.Python its bindings use.
 RUN apt-get update \
     && apt-get install -y --no-install-recommends \
         make python3-venv python3-pip python3-yaml \
         ros-jazzy-pinocchio python3-scipy python3-matplotlib \
+        python3-dev libboost-python-dev libeigen3-dev \
     && rm -rf /var/lib/apt/lists/*
 
 # A non-root user. Ubuntu 24.04 images ship a user `ubuntu` with UID/GID 1000: removed first.
@@ -58,7 +61,10 @@ RUN make build \
     && source ./env.sh \
     && python -c "import numpy, scipy, pinocchio, mujoco, rosbags; \
 import ffm_dynamics.node, ffm_dynamics.sim_node; \
-from ffm_dynamics.core import load_robot; robot = load_robot('panda'); \
+from ffm_dynamics.core import DynamicsCore, load_robot; robot = load_robot('panda'); \
+tick = DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.01).step( \
+    pinocchio.neutral(robot.model), numpy.ones(robot.model.nv)); \
+assert numpy.isfinite(tick.m_hat).all(); \
 from rclpy.serialization import serialize_message as ser, deserialize_message as de; \
 from ffm_dynamics_msgs.msg import ReducedDynamics; from sensor_msgs.msg import JointState; \
 m = ReducedDynamics(); m.nu_e_oplus[0] = 1.5; m.gamma.data = [2.5]; \

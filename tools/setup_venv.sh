@@ -33,6 +33,8 @@ if [ -f /opt/ros/jazzy/setup.bash ] && [ "${FFM_ROS:-system}" = system ]; then
       skip="${skip%)}|${module_package#*:}=)"
     fi
   done
+  # With the system's Pinocchio its C++ package is the system's too: no wheel headers for it.
+  case "$skip" in *'|pin='*) skip="${skip%)}|cmeel-eigen=|cmeel-urdfdom-headers=)" ;; esac
   grep -vE "$skip" requirements.txt | grep -vE '^\s*(#|$)' > .venv/requirements-system.txt
   /usr/bin/python3 -c 'import numpy; print(f"numpy=={numpy.__version__}")' \
     > .venv/constraints-system.txt

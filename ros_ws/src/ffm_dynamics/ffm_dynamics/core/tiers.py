@@ -77,6 +77,15 @@ class Thresholds:
             raise ParameterError('hysteresis', hyst, 'a finite number >= 0')
         return cls(c2, c3, lam, hyst)
 
+    def replaced(self, *, sigma_c2: float | None = None, sigma_c3: float | None = None,
+                 lambda_j: float | None = None, hysteresis: float | None = None) -> 'Thresholds':
+        """These thresholds with some changed (``None`` keeps one), validated as a whole."""
+        return Thresholds.validated(
+            self.sigma_c2 if sigma_c2 is None else sigma_c2,
+            self.sigma_c3 if sigma_c3 is None else sigma_c3,
+            self.lambda_j if lambda_j is None else lambda_j,
+            self.hysteresis if hysteresis is None else hysteresis)
+
 
 def _raw_tier(sigma, th):
     if sigma >= th.sigma_c2:

@@ -1,0 +1,122 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The compiled tick (DynamicsCore) against its NumPy reference (ReferenceCore), field by field.
+
+The identity tests of this folder run on the compiled tick; this file checks that it computes
+what the readable reference computes. Both cores step through the same states in lockstep, so
+their histories (tier, freeze, n_hat sign) stay equal: random states, paths into the
+stretched-arm singularity with hysteresis (every tier, freezes, returns), and the exact
+singularities themselves.
+
+Tolerance. Both call the same LAPACK routines for the SVDs; they differ in the order of the
+floating-point operations around them (Eigen's products and LU against NumPy's and LAPACK's),
+so a field differs by round-off of its largest entry (ROUND_OFF, as in test_identities),
+amplified, for what passes through an inverse or a singular subspace, by at most the
+condition number kappa of Gamma: measured over these states, the difference stays below
+3e-14 kappa relative (C_hat, the xarm7 on its own light base), so ROUND_OFF * kappa / 10 holds
+with a margin of 3 beyond kappa = 10, and ROUND_OFF (10x the largest difference seen) below.
+"""
+
+import dataclasses
+
+import numpy as np
+import pinocchio as pin
+import pytest
+
+from core_cases import ALL_CASES, NO_FREEZE, robot, states
+import ffm_dynamics_core_cpp
+from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS
+from ffm_dynamics.core.reference import INVERSE_FLOOR, LU_FLOOR, ReferenceCore
+
+ROUND_OFF = 1e-12
+KAPPA_FREE = 10.0
+# Beyond this kappa Gamma_ext is singular to working precision (the block-wise inverse of
+# reference.structured_inverse): M_hat and C_hat are round-off there, defined by no formula,
+# so only what precedes the inverse is compared (and test_robustness checks finiteness).
+KAPPA_SINGULAR = 1e6
+EXACT_FIELDS = ('tier', 'ticks_in_tier', 'frozen', 'freeze_unavailable', 'sigma_c2',
+                'sigma_c3', 'lambda_j')
+# Computed before any inverse: round-off of their own magnitude at every state.
+MAP_FIELDS = ('mass', 'p_bc', 'jbar_v', 'v_c', 'nu_e_oplus', 'j_oplus', 'gamma', 'gamma_dot', 'm', 'c',
+              'ee_position_com', 'ee_rotation', 'sigma_max', 'j_oplus_inv', 'n_hat', 'k_hat')
+
+
+def _rel(a, b, scale=None):
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if b.size == 0:
+        assert a.size == 0
+        return 0.0
+    scale = np.max(np.abs(b)) if scale is None else scale
+    return float(np.max(np.abs(a - b)) / max(scale, 1e-300))
+
+
+def _assert_ticks_match(compiled, reference, v):
+    fields = {f.name for f in dataclasses.fields(reference)}
+    for name in EXACT_FIELDS:
+        assert getattr(compiled, name) == getattr(reference, name), name
+    for name in MAP_FIELDS:
+        assert _rel(getattr(compiled, name), getattr(reference, name)) < ROUND_OFF, name
+    # Singular values: LAPACK's backward error is eps * sigma_max, whatever sigma_min is.
+    for name in ('sigma_g', 'sigma_min_j'):
+        assert _rel(getattr(compiled, name), getattr(reference, name),
+                    reference.sigma_max) < ROUND_OFF, name
+    if reference.kappa >= KAPPA_SINGULAR:
+        return
+    tol = ROUND_OFF * max(1.0, reference.kappa / KAPPA_FREE)
+    for name in fields - set(EXACT_FIELDS) - set(MAP_FIELDS) - {
+            'sigma_g', 'sigma_min_j', 'c_c', 'decoupling_residual', 'zeta'}:
+        assert _rel(getattr(compiled, name), getattr(reference, name)) < tol, name
+    # c_c and the residual are round-off themselves: against C_hat's scale, and absolute.
+    c_scale = np.max(np.abs(reference.c_hat))
+    assert _rel(compiled.c_c, reference.c_c, c_scale) < tol
+    assert abs(compiled.decoupling_residual - reference.decoupling_residual) < tol
+    # zeta = z_a^T v: a dot product, whose round-off is relative to |z_a| |v|.
+    zeta_scale = np.linalg.norm(reference.z_a) * np.linalg.norm(v)
+    assert abs(compiled.zeta - reference.zeta) <= tol * max(zeta_scale, 1e-300)
+
+
+def _lockstep(case, thresholds, sequence, reset_each=False):
+    compiled = DynamicsCore(robot(*case), **thresholds)
+    reference = ReferenceCore(robot(*case), **thresholds)
+    for q, v in sequence:
+        if reset_each:
+            compiled.reset()
+            reference.reset()
+        _assert_ticks_match(compiled.step(q, v), reference.step(q, v), v)
+
+
+def _paths_to_singularity(name, base, count=6, steps=60):
+    out = []
+    for q0, v in states(name, base)[:count]:
+        for s in np.linspace(0.0, 1.0, steps):
+            q = q0.copy()
+            q[7:] = (1.0 - s) * q0[7:]  # q_arm = 0 is an exact singularity for all three robots
+            out.append((q, v))
+        out.extend(out[-steps:][::-1])
+    return out
+
+
+@pytest.mark.parametrize('case', ALL_CASES, ids='-'.join)
+def test_compiled_tick_matches_reference_on_first_ticks(case):
+    _lockstep(case, NO_FREEZE, states(*case), reset_each=True)
+
+
+@pytest.mark.parametrize('case', ALL_CASES, ids='-'.join)
+def test_compiled_tick_matches_reference_through_every_tier(case):
+    thresholds = {**SUGGESTED_THRESHOLDS[case[0]], 'hysteresis': 0.01}
+    _lockstep(case, thresholds, _paths_to_singularity(*case))
+
+
+@pytest.mark.parametrize('case', ALL_CASES, ids='-'.join)
+def test_compiled_tick_matches_reference_at_exact_singularities(case):
+    model = robot(*case).model
+    q = pin.neutral(model)
+    singular = [(q, np.zeros(model.nv)), (q, np.ones(model.nv))]
+    # First ticks there (nothing to freeze), then frozen ones after a regular tick.
+    sequence = singular + states(*case)[:3] + singular
+    _lockstep(case, SUGGESTED_THRESHOLDS[case[0]], sequence)
+
+
+def test_compiled_tick_uses_the_reference_floors():
+    assert ffm_dynamics_core_cpp.INVERSE_FLOOR == INVERSE_FLOOR
+    assert ffm_dynamics_core_cpp.LU_FLOOR == LU_FLOOR
+
