@@ -16,11 +16,13 @@ condition number kappa of Gamma: measured over these states, the difference stay
 with a margin of 3 beyond kappa = 10, and ROUND_OFF (10x the largest difference seen) below.
 """
 
+import ctypes
 import dataclasses
 
 import numpy as np
 import pinocchio as pin
 import pytest
+import scipy.linalg.cython_lapack
 
 from core_cases import ALL_CASES, NO_FREEZE, robot, states
 import ffm_dynamics_core_cpp
@@ -36,8 +38,9 @@ KAPPA_SINGULAR = 1e6
 EXACT_FIELDS = ('tier', 'ticks_in_tier', 'frozen', 'freeze_unavailable', 'sigma_c2',
                 'sigma_c3', 'lambda_j')
 # Computed before any inverse: round-off of their own magnitude at every state.
-MAP_FIELDS = ('mass', 'p_bc', 'jbar_v', 'v_c', 'nu_e_oplus', 'j_oplus', 'gamma', 'gamma_dot', 'm', 'c',
-              'ee_position_com', 'ee_rotation', 'sigma_max', 'j_oplus_inv', 'n_hat', 'k_hat')
+MAP_FIELDS = ('mass', 'p_bc', 'jbar_v', 'v_c', 'nu_e_oplus', 'j_oplus', 'gamma', 'gamma_dot',
+              'm', 'c', 'ee_position_com', 'ee_rotation', 'sigma_max', 'j_oplus_inv', 'n_hat',
+              'k_hat')
 
 
 def _rel(a, b, scale=None):
@@ -120,3 +123,49 @@ def test_compiled_tick_uses_the_reference_floors():
     assert ffm_dynamics_core_cpp.INVERSE_FLOOR == INVERSE_FLOOR
     assert ffm_dynamics_core_cpp.LU_FLOOR == LU_FLOOR
 
+
+
+_LAPACK_ROUTINE = ctypes.CFUNCTYPE(None, *[ctypes.c_void_p] * 14)  # dgesvd's and dgesdd's arity
+_PyCapsule_New = ctypes.pythonapi.PyCapsule_New
+_PyCapsule_New.restype = ctypes.py_object
+_PyCapsule_New.argtypes = (ctypes.c_void_p, ctypes.c_char_p, ctypes.c_void_p)
+
+
+def _fail_in_lapack(monkeypatch, *names):
+    """Make SciPy's LAPACK ``names`` report non-convergence to cores built from now on.
+
+    The routines set info = 1 (their last argument); the compiled tick takes them from these
+    capsules. Returns what the caller keeps alive while cores use them, and the failed calls.
+    """
+    calls = []
+
+    def fail(*args):
+        calls.append(args)
+        ctypes.cast(args[-1], ctypes.POINTER(ctypes.c_int))[0] = 1
+    routine = _LAPACK_ROUTINE(fail)
+    capi = scipy.linalg.cython_lapack.__pyx_capi__
+    for name in names:
+        capsule_name = ctypes.c_char_p(b'ffm_dynamics test: LAPACK failing')
+        capsule = _PyCapsule_New(ctypes.cast(routine, ctypes.c_void_p), capsule_name, None)
+        monkeypatch.setitem(capi, name, capsule)
+    return (routine, capsule_name), calls
+
+
+def test_lapack_failure_raises_lin_alg_error_as_the_reference(monkeypatch):
+    q, v = states('panda', 'bus')[0]
+    keep, calls = _fail_in_lapack(monkeypatch, 'dgesvd', 'dgesdd')
+    core = DynamicsCore(robot('panda', 'bus'), **NO_FREEZE)
+    with pytest.raises(np.linalg.LinAlgError, match='LAPACK info 1'):
+        core.step(q, v)
+    assert len(calls) == 2  # dgesvd, then dgesdd
+    del keep
+
+
+def test_dgesvd_failure_falls_back_to_dgesdd(monkeypatch):
+    q, v = states('panda', 'bus')[0]
+    expected = DynamicsCore(robot('panda', 'bus'), **NO_FREEZE).step(q, v)
+    keep, calls = _fail_in_lapack(monkeypatch, 'dgesvd')
+    tick = DynamicsCore(robot('panda', 'bus'), **NO_FREEZE).step(q, v)
+    assert len(calls) == 2  # the SVDs of J_oplus and of Gamma
+    _assert_ticks_match(tick, expected, v)  # another SVD routine: agreement to round-off
+    del keep

@@ -1,4 +1,7 @@
-"""The coupled dynamics core: NumPy, SciPy and Pinocchio only (no ROS).
+"""The coupled dynamics core: NumPy, SciPy, Pinocchio and the compiled tick only (no ROS).
+
+The tick is the extension module ``ffm_dynamics_core_cpp`` (C++ against Pinocchio);
+:mod:`ffm_dynamics.core.reference` is its NumPy reference.
 
 Typical use::
 

@@ -104,8 +104,10 @@ class Maps:
 @_positional
 @dataclass(frozen=True)
 class Spectrum:
-    """Stage 2: ``J_oplus = U diag(s) V^T`` (``vt`` square), Gamma's extreme singular values
-    sigma_G and sigma_max, ``kappa`` and the tier of this tick."""
+    """Stage 2: the SVD of J_oplus, Gamma's extreme singular values and the tier.
+
+    ``J_oplus = U diag(s) V^T`` (``vt`` square); sigma_G and sigma_max of Gamma, ``kappa``.
+    """
 
     u: np.ndarray
     s: np.ndarray
@@ -120,8 +122,11 @@ class Spectrum:
 @_positional
 @dataclass(frozen=True)
 class JInverse:
-    """Stage 3: the tier's inverse of J_oplus, its damping, and the floored pseudo-inverse
-    ``j_pinv`` (``None`` when frozen: computed later only if the block-wise inverse needs it)."""
+    """Stage 3: the tier's inverse of J_oplus and its damping.
+
+    ``j_pinv`` is the floored pseudo-inverse (``None`` when frozen: computed later only if the
+    block-wise inverse needs it).
+    """
 
     j_inv: np.ndarray
     lambda_j: float
@@ -147,8 +152,10 @@ class Ruler:
 @_positional
 @dataclass(frozen=True)
 class Reduced:
-    """Stage 5: ``Gamma_ext^-1`` and the reduced M_hat, C_hat, with M_hat's largest
-    off-diagonal-block entry relative to its largest entry."""
+    """Stage 5: ``Gamma_ext^-1`` and the reduced M_hat, C_hat.
+
+    ``decoupling_residual``: M_hat's largest off-diagonal-block entry over its largest entry.
+    """
 
     gamma_ext_inv: np.ndarray
     m_hat: np.ndarray
@@ -159,8 +166,10 @@ class Reduced:
 @_positional
 @dataclass(frozen=True)
 class Freeze:
-    """What the frozen tier reuses: the last higher tier's inverse, damping and basis
-    (read-only arrays; ``(0,)`` basis for n = 6)."""
+    """What the frozen tier reuses: the last higher tier's inverse, damping and basis.
+
+    Read-only arrays; the basis is ``(0,)`` for n = 6.
+    """
 
     j_inv: np.ndarray
     lambda_j: float
