@@ -512,16 +512,37 @@ private:
 
   // theory.md §Reduced equations of motion: M_hat = G^-T M G^-1,
   // C_hat = G^-T (C - M G^-1 G_dot) G^-1 with G = Gamma_ext.
+  // Gamma_ext^-1 from the n x n LU inverse of D = Gamma_ext[6:, 6:] ([J_oplus; z_q^T]), false
+  // if D is exactly singular. Gamma_ext = [[R_wb, A, B], [0, E, 0], [0, C, D]] in row blocks
+  // (CoM | base rate | EE and ruler) and column blocks (v_b | w_b | qdot): the first block
+  // column is [R_wb; 0; 0] (to round-off for its last rows, exactly for the ruler's, z_a[:3] =
+  // 0), so qdot = D^-1 (y_3 - C w_b), w_b = y_2, v_b = R_wb^T (y_1 - A w_b - B qdot): the
+  // reference's 13 x 13 LU inverse, without its work on the known blocks.
+  bool block_inverse()
+  {
+    lu_.compute(gamma_ext_.block(6, 6, n_, n_));
+    if (!(lu_.matrixLU().diagonal().array() != 0.0).all()) {
+      return false;
+    }
+    inv_.setZero(nv_, ne_);
+    auto d_inv = inv_.block(6, 6, n_, n_);
+    d_inv = lu_.inverse();
+    inv_.block(6, 3, n_, 3).noalias() = -d_inv * gamma_ext_.block(6, 3, n_, 3);
+    inv_.block(3, 3, 3, 3).setIdentity();
+    const Matrix3 r_bw = gamma_ext_.topLeftCorner(3, 3).transpose();
+    const auto b = gamma_ext_.block(0, 6, 3, n_);
+    Matrix3 a = gamma_ext_.block(0, 3, 3, 3);
+    a.noalias() += b * inv_.block(6, 3, n_, 3);
+    inv_.topLeftCorner(3, 3) = r_bw;
+    inv_.block(0, 3, 3, 3).noalias() = -r_bw * a;
+    inv_.block(0, 6, 3, n_).noalias() = -r_bw * (b * d_inv);
+    return inv_.allFinite();
+  }
+
   void reduced_dynamics(double alpha)
   {
-    bool done = false;
-    if (sigma_g_ > kLuFloor * sigma_max_ && std::abs(alpha) > kLuFloor) {
-      lu_.compute(gamma_ext_);
-      if ((lu_.matrixLU().diagonal().array() != 0.0).all()) {
-        inv_ = lu_.inverse();
-        done = inv_.allFinite();
-      }
-    }
+    const bool done = sigma_g_ > kLuFloor * sigma_max_ && std::abs(alpha) > kLuFloor &&
+      block_inverse();
     if (!done) {
       structured_inverse(alpha);
     }
