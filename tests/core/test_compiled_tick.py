@@ -26,7 +26,7 @@ import scipy.linalg.cython_lapack
 
 from core_cases import ALL_CASES, NO_FREEZE, robot, states
 import ffm_dynamics_core_cpp
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS
+from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS, Tick, Tier
 from ffm_dynamics.core.reference import INVERSE_FLOOR, LU_FLOOR, ReferenceCore
 
 ROUND_OFF = 1e-12
@@ -117,6 +117,14 @@ def test_compiled_tick_matches_reference_at_exact_singularities(case):
     # First ticks there (nothing to freeze), then frozen ones after a regular tick.
     sequence = singular + states(*case)[:3] + singular
     _lockstep(case, SUGGESTED_THRESHOLDS[case[0]], sequence)
+
+
+def test_compiled_tick_gives_every_field_of_tick_and_no_other():
+    desc = robot('panda', 'bus')
+    compiled = ffm_dynamics_core_cpp.CompiledTick(desc.model, desc.ee_frame_id, tuple(Tier))
+    compiled.set_thresholds(0.04, 0.0, 0.02, 0.0)
+    fields = compiled.step(*states('panda', 'bus')[0])
+    assert set(fields) == {field.name for field in dataclasses.fields(Tick)}
 
 
 def test_compiled_tick_uses_the_reference_floors():
