@@ -28,7 +28,8 @@ Implementation notes (all exact, see §Structure worth exploiting):
   ``Gamma[6:12] = J_e - [R_ec; 0] Jcom``.
 - ``Gamma_ext^-1`` is the LU inverse of ``Gamma_ext`` (``[Gamma^{+M}, k_hat]`` to round-off
   when the ruler is fresh; the exact inverse with a frozen one). ``z_a[0:3] = 0`` is imposed
-  (it holds exactly: k_hat carries no linear momentum).
+  (it holds exactly: k_hat carries no linear momentum). The compiled tick takes the same
+  inverse by block elimination around the n x n LU inverse of ``[J_oplus; z_q^T]``.
 - Near an exact singularity (``sigma_G < LU_FLOOR sigma_max`` or ``|alpha| < LU_FLOOR``,
   ``alpha = z_a^T k(q)``) it is assembled block-wise instead, from the n x n inverse of
   ``A = [J_oplus; z_q^T]``, ``A^-1 = [J^+ - n w^T / alpha, n / alpha]`` with ``J^+`` the
