@@ -23,6 +23,7 @@ BAD = [
     (["-p", "locked_joints:=[no_such_joint]"], "'locked_joints'", "panda_joint1"),
     (["-p", "urdf_path:=/nonexistent.urdf"], "'urdf_path'", "not found"),
     (["-p", "tick_mode:=sometimes"], "'tick_mode'", "timer"),
+    (["-p", "executor:=fastest"], "'executor'", "single_threaded"),
     (["-p", "base_inertia:=[1.0, 2.0]"], "'base_inertia'", "3 (diagonal)"),
     (["-p", "sigma_c2:=1"], "'sigma_c2'", "DOUBLE"),
     (["-p", "stale_timeout:=0.0"], "'stale_timeout'", "out of range"),

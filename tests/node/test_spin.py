@@ -2,10 +2,13 @@
 
 A served node (fast subscriptions, a timer, a parameter service) runs the loop on a thread of
 this process; a second context, the test's, publishes and calls the service. The executor
-pass the loop hands the node to is counted by wrapping the real ``spin_once``. Last, the
-dynamics node itself, as its own process, served by the loop.
+pass the loop hands the node to is counted by wrapping the real ``spin_once``. On an rclpy
+the loop is not written for, it serves with the stock executor and says so. Last, the
+dynamics node itself, as its own process, served by the loop and by each of the other
+executors its ``executor`` parameter names.
 """
 
+import importlib.metadata
 import threading
 import time
 
@@ -17,10 +20,11 @@ from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Int64
 
-from ffm_dynamics import spin
+from ffm_dynamics import lean_wait, spin
 from ffm_dynamics_msgs.msg import Conditioning
 from helpers.listener import Listener
-from helpers.node_driver import NodeDriver
+from helpers.node_driver import PROBE_JOINTS, PROBE_Q, PROBE_V, NodeDriver
+from helpers.robot_io import joint_state, odometry
 
 RELIABLE_ALL = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_ALL)
 MESSAGES = 500
@@ -35,6 +39,10 @@ class _Stop:
 def served():
     """A node with two fast inputs (``tick`` wakes the loop, ``side`` does not), a 4 Hz timer
     and its parameter services, served by the lean loop until the test ends."""
+    yield from _serve_test_node()
+
+
+def _serve_test_node():
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node('ffm_spin_test', context=context)
@@ -152,3 +160,53 @@ def test_the_node_reports_a_subscriber_whose_qos_its_output_cannot_offer():
     finally:
         driver.close()
     assert 'DURABILITY' in driver.process.output
+
+
+def test_the_installed_rclpy_is_the_one_the_lean_loop_is_written_for():
+    assert lean_wait.unsupported() is None
+
+
+def test_another_rclpy_series_is_named_as_unsupported(monkeypatch):
+    monkeypatch.setattr(lean_wait, 'RCLPY_SERIES', '99.0')
+    reason = lean_wait.unsupported()
+    assert reason is not None and 'written for 99.0.x' in reason
+    assert f'rclpy {importlib.metadata.version("rclpy")} is installed' in reason
+
+
+def test_on_another_rclpy_the_stock_executor_serves_with_a_warning(monkeypatch, capfd, peer):
+    """The fallback: every message still served in order, the timer and the parameter
+    service too, now by one ``SingleThreadedExecutor`` pass per callback (where the lean loop
+    makes a few a second, as tested above), and a warning says why."""
+    monkeypatch.setattr(lean_wait, 'RCLPY_SERIES', '99.0')
+    server = _serve_test_node()
+    node, got = next(server)
+    try:
+        tick = peer.publisher('tick', Int64, RELIABLE_ALL)
+        peer.wait_for_subscribers(tick)
+        for i in range(MESSAGES):
+            tick.publish(Int64(data=i))
+        peer.spin_until(lambda: len(got['tick']) == MESSAGES, 30.0, f'{MESSAGES} tick messages')
+        peer.spin_until(lambda: got['timer'] >= 2, 10.0, 'two timer calls')
+    finally:
+        next(server, None)
+    assert [m.data for m in got['tick']] == list(range(MESSAGES))
+    # A pass runs at most one callback: at least one per message and per timer call.
+    assert got['passes'] >= MESSAGES + got['timer']
+    warning = capfd.readouterr().err
+    assert 'written for 99.0.x' in warning and 'SingleThreadedExecutor instead' in warning
+
+
+@pytest.mark.parametrize('executor', spin.EXECUTORS)
+def test_the_dynamics_node_serves_inputs_and_timers_with_each_executor(executor):
+    """The node's ``executor`` parameter over DDS: its ticks (the driver's hand-shake and one
+    more) and its /diagnostics timer are served, whichever loop serves them."""
+    driver = NodeDriver('-p', f'executor:={executor}')
+    try:
+        ns = 3_000_000_000
+        driver.base(odometry(PROBE_Q, PROBE_V, ns))
+        out = driver.tick(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, ns))
+        status = driver.diagnostics_after(0)
+    finally:
+        driver.close()
+    assert out['conditioning'].header.stamp == out['self_motion'].header.stamp
+    assert status.name.startswith('ffm_dynamics')

@@ -36,7 +36,7 @@ from .health import Health
 from .pairing import InputPairing
 from . import stopping
 from .realtime import request_cpu_dma_latency, set_fifo_priority
-from .spin import spin_until_stopped, spin_with_fast_inputs
+from .spin import serve
 from .params import (THRESHOLD_NAMES, ParameterError, declare_dynamics_parameters,
                      declare_robot_parameters, load_robot_from_parameters,
                      read_dynamics_parameters, threshold_error)
@@ -237,10 +237,8 @@ def main(args=None):
     # collector, whose full passes over them would otherwise stall a tick for milliseconds.
     gc.freeze()
     try:
-        if node.params.tick_mode == 'joint_state':
-            spin_with_fast_inputs(node, node.inputs, stop, wake_on=node.inputs[1:])
-        else:
-            spin_until_stopped(node, stop)
+        fast = node.inputs if node.params.tick_mode == 'joint_state' else ()
+        serve(node, stop, node.params.executor, fast, wake_on=fast[1:])
     finally:
         if latency_request is not None:
             latency_request.close()

@@ -17,6 +17,7 @@ from rclpy.parameter import Parameter
 from .core import (ROBOTS, SUGGESTED_THRESHOLDS, RobotConfigError, UnknownFrameError,
                    UnknownJointError, load_robot)
 from .core import ParameterError as CoreParameterError
+from .spin import EXECUTORS
 
 __all__ = ['ParameterError', 'declare_robot_parameters', 'declare_dynamics_parameters',
            'declare_table', 'example_robot_name', 'parameter_value',
@@ -90,6 +91,9 @@ DYNAMICS_PARAMETERS = (
      {'lo': 0.0, 'hi': 1.0e3}),
     ('tick_mode', 'joint_state', S, "'joint_state': tick on every joint state once a base "
      "state has arrived; 'timer': tick at tick_rate with the latest of each", {}),
+    ('executor', 'lean', S, "serving loop in joint_state mode: 'lean' (the project's, see "
+     "ffm_dynamics.spin), 'single_threaded' or 'events' (rclpy's stock and events executors); "
+     "timer mode serves with 'single_threaded' unless 'events'", {}),
     ('tick_rate', 500.0, D, 'tick rate in timer mode [Hz]', {'lo': 0.1, 'hi': 1.0e4}),
     ('stale_timeout', 0.1, D, 'largest age of the base state relative to the joint state '
      '(and, in timer mode, of the joint state relative to now) [s]', {'lo': 1e-6, 'hi': 1e3}),
@@ -210,6 +214,7 @@ class DynamicsParameters:
     lambda_j: float
     hysteresis: float
     tick_mode: str
+    executor: str
     tick_rate: float
     stale_timeout: float
     reduced_dynamics_decimation: int
@@ -229,6 +234,8 @@ def read_dynamics_parameters(node):
     values = {name: parameter_value(node, name) for name, *_ in DYNAMICS_PARAMETERS}
     if values['tick_mode'] not in TICK_MODES:
         raise ParameterError('tick_mode', values['tick_mode'], f'one of {TICK_MODES}')
+    if values['executor'] not in EXECUTORS:
+        raise ParameterError('executor', values['executor'], f'one of {EXECUTORS}')
     for name in THRESHOLD_NAMES + ('tick_rate', 'stale_timeout', 'diagnostics_period'):
         if not math.isfinite(values[name]):
             raise ParameterError(name, values[name], 'a finite number')
