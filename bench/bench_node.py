@@ -13,14 +13,24 @@ instrument competes with the node. The baseline is a relay served the same way t
 each joint state with an empty Conditioning and does no math: the ratios below say what the
 dynamics cost on top of rclpy and DDS on this machine.
 
-Both servers run twice: with the node's defaults, then real-time tuned where this machine
+With the node's defaults, the node runs once with each serving loop of its ``executor``
+parameter (the project's lean loop, rclpy's ``SingleThreadedExecutor`` and its
+``EventsExecutor``), side by side: rate, p50, p99, and CPU per tick (user + system time of
+the server process, all its threads, over the measured window, per output), so that the choice
+of loop is measured. The servers' resident memory (``VmRSS`` of /proc/PID/status) is sampled
+through each run; a last run of the node alone, ``--memory-seconds`` (60) at ``--rate``, checks
+that it stays flat: growth from the start to the end of its measured window (past the warm-up,
+when the model and the DDS buffers are made) under ``MEMORY_GROWTH_LIMIT`` prints PASS, else
+FAIL and exit status 1.
+
+Relay and node (lean) also run real-time tuned where this machine
 allows it: the machine's CPU wake-up latency held at ``--cpu-latency`` us while the server
 runs (the node's ``cpu_dma_latency``; a CPU woken from idle is slow to wake and then runs
 the tick from cold caches), and, given ``--priority``, the server's threads under SCHED_FIFO
 (its ``thread_priority``; not by default: with the load and the receiver at normal priority,
 which they keep throughout, a server under SCHED_FIFO can hold them off and so lengthen its
 own measured tail). The relay is tuned the same way.
-Writes bench/results/node.json (``--results``).
+Writes bench/results/node.json (``--results``). At the defaults, some four minutes.
 """
 
 import argparse
@@ -58,6 +68,13 @@ LINGER = 1.0  # [s] the load stays after its last message
 # [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the
 # slots it missed rather than send them in a burst that a steady source would never make.
 MAX_BEHIND = 2
+# [s] between two samples of the server's CPU time and memory by the receiver.
+SAMPLE_PERIOD = 0.1
+# [MB] the memory run's resident-memory growth over its measured window that still passes:
+# allocation noise (the allocator's arenas, DDS history buffers) stays well under it, while a
+# leak of even 100 bytes per tick shows as 6 MB in 60 s at 1 kHz.
+MEMORY_GROWTH_LIMIT = 5.0
+CLOCK_TICKS = os.sysconf('SC_CLK_TCK')  # [1/s] the unit of /proc/PID/stat's CPU times
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ffm_dynamics.yaml'
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
 Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
@@ -180,20 +197,62 @@ class _Until:
         return self._done()
 
 
+class _ProcessProbe:
+    """Samples of a process's CPU time and resident memory, read from /proc, at most one per
+    ``SAMPLE_PERIOD``: ``samples`` holds (wall time [ns], CPU time [s], VmRSS [kB])."""
+
+    def __init__(self, pid):
+        self._stat = Path(f'/proc/{pid}/stat')
+        self._status = Path(f'/proc/{pid}/status')
+        self._next = 0.0
+        self.samples = []
+
+    def poll(self):
+        """Take a sample when one is due (the process may have ended: then none)."""
+        now = time.monotonic()
+        if now < self._next:
+            return
+        self._next = now + SAMPLE_PERIOD
+        try:
+            # utime and stime, fields 14 and 15, counted after the parenthesised command name
+            fields = self._stat.read_text().rsplit(')', 1)[1].split()
+            rss = next(line for line in self._status.read_text().splitlines()
+                       if line.startswith('VmRSS:'))
+        except (OSError, StopIteration):
+            return
+        cpu = (int(fields[11]) + int(fields[12])) / CLOCK_TICKS
+        self.samples.append((time.time_ns(), cpu, int(rss.split()[1])))
+
+
+def _usage(samples, receipts_ns, start_ns):
+    """CPU time per output [ms], CPU share [% of one core] and resident memory at the start
+    and the end [MB] over the samples from ``start_ns`` to the last receipt (wall times)."""
+    inside = [s for s in samples if receipts_ns.size and start_ns <= s[0] <= receipts_ns[-1]]
+    if len(inside) < 2:
+        return {'cpu_ms_per_tick': float('nan'), 'cpu_percent': float('nan'),
+                'rss_start_mb': float('nan'), 'rss_end_mb': float('nan')}
+    (t0, cpu0, rss0), (t1, cpu1, rss1) = inside[0], inside[-1]
+    ticks = int(np.count_nonzero((receipts_ns > t0) & (receipts_ns <= t1)))
+    return {'cpu_ms_per_tick': (cpu1 - cpu0) * 1e3 / ticks if ticks else float('nan'),
+            'cpu_percent': (cpu1 - cpu0) * 100.0 / ((t1 - t0) * 1e-9),
+            'rss_start_mb': rss0 / 1024.0, 'rss_end_mb': rss1 / 1024.0}
+
+
 def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
     """Run the load against one server; return its figures. Both children end in any case.
 
     Only the outputs of joint states after the first ``warmup`` seconds count (the first
     ones meet the start-up of DDS: a reliable match still being completed, the one-off hold
     described at ``WARMUP``). ``largest_gap_ms`` is the longest
-    time between the stamps of two consecutive outputs counted, ``gap_at_s`` where it began.
+    time between the stamps of two consecutive outputs counted, ``gap_at_s`` where it began;
+    the CPU and memory figures are those of :func:`_usage` over the same window.
     """
     server = _child(server_args)
     load = None
     context = rclpy.Context()
     rclpy.init(context=context)
     try:
-        load, received = _receive(
+        load, received, samples = _receive(
             context, server, rate, seconds, full_output,
             lambda: _child([__file__, 'publish', str(rate), str(seconds), str(warmup)]))
         load_output = _stop(load)
@@ -207,6 +266,8 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
     sent, first_stamp_ns, dropped = (int(x) for x in load_output.split()[-3:])
     stamps = np.array([stamp for stamp, _ in received if stamp >= first_stamp_ns],
                       dtype=np.int64)
+    receipts = np.array([stamp + latency for stamp, latency in received
+                         if stamp >= first_stamp_ns], dtype=np.int64)
     lat = np.array([latency for stamp, latency in received if stamp >= first_stamp_ns]) * 1e-6
     gaps = np.diff(stamps) * 1e-6
     gap = int(np.argmax(gaps)) if gaps.size else 0
@@ -217,12 +278,13 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
             'largest_gap_ms': float(gaps[gap]) if gaps.size else float('nan'),
             'gap_at_s': float((stamps[gap] - first_stamp_ns) * 1e-9) if gaps.size else 0.0,
             'p50_ms': float(np.percentile(lat, 50)) if len(lat) else float('nan'),
-            'p99_ms': float(np.percentile(lat, 99)) if len(lat) else float('nan')}
+            'p99_ms': float(np.percentile(lat, 99)) if len(lat) else float('nan'),
+            **_usage(samples, receipts, first_stamp_ns)}
 
 
 def _receive(context, server, rate, seconds, full_output, start_load):
     """Receive the server's outputs while the load runs; return (load process, [(stamp [ns],
-    latency [ns])]).
+    latency [ns])], the server's samples of :class:`_ProcessProbe`).
 
     The receiver is an instrument too: raw subscriptions (the stamp read from the CDR bytes)
     served by the node's own lean loop, so that it takes as little of the two cores as it can.
@@ -250,11 +312,13 @@ def _receive(context, server, rate, seconds, full_output, start_load):
             raise RuntimeError('the server never came up:\n' + _stop(server))
         time.sleep(0.05)
     load = start_load()
+    probe = _ProcessProbe(server.pid)
     end = time.monotonic() + seconds + 40.0
     drain_end = []
 
     def done():
         """After the load has ended (or the time is up), one more second for the last ones."""
+        probe.poll()
         now = time.monotonic()
         if not drain_end:
             if load.poll() is None and now < end:
@@ -264,7 +328,7 @@ def _receive(context, server, rate, seconds, full_output, start_load):
     gc.freeze()
     spin_with_fast_inputs(node, subscriptions, _Until(done), wake_on=subscriptions[:1])
     node.destroy_node()
-    return load, latencies
+    return load, latencies, probe.samples
 
 
 def _tune(priority, cpu_latency):
@@ -289,31 +353,57 @@ def _refusal(priority, cpu_latency):
     return probe.stderr.strip() if probe.returncode else None
 
 
+# Rows of a run by key: the relay, then the node with each serving loop measured in it.
+LABELS = {'relay': 'relay (base)', 'dynamics': 'dynamics lean',
+          'dynamics_single_threaded': 'dyn. single_thr', 'dynamics_events': 'dynamics events'}
+
+
 def _table(title, rows, rate):
-    relay, node = rows
+    """Print one run's rows (``relay`` first) side by side, its notes, ratios and target."""
     print(f'\n{title}')
-    print(f'{"":14}{"sent":>7}{"outputs":>9}{"skipped":>9}{"rate Hz":>9}{"p50 ms":>9}'
-          f'{"p99 ms":>9}')
-    for name, r in (('relay (base)', relay), ('dynamics', node)):
-        print(f'{name:14}{r["sent"]:7d}{r["received"]:9d}{r["skipped"]:9d}'
-              f'{r["output_rate_hz"]:9.1f}{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}')
-    for name, r in (('relay', relay), ('dynamics', node)):
+    print(f'{"":16}{"sent":>7}{"outputs":>9}{"skipped":>9}{"rate Hz":>9}{"p50 ms":>9}'
+          f'{"p99 ms":>9}{"CPU ms/tick":>13}{"CPU %":>7}{"RSS MB":>8}')
+    for key, r in rows.items():
+        print(f'{LABELS[key]:16}{r["sent"]:7d}{r["received"]:9d}{r["skipped"]:9d}'
+              f'{r["output_rate_hz"]:9.1f}{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}'
+              f'{r["cpu_ms_per_tick"]:13.3f}{r["cpu_percent"]:7.1f}{r["rss_end_mb"]:8.1f}')
+    for key, r in rows.items():
         if r['load_dropped']:
-            print(f'  {name}: the load stalled and dropped {r["load_dropped"]} of its slots '
-                  '(not counted as sent)')
+            print(f'  {LABELS[key]}: the load stalled and dropped {r["load_dropped"]} of its '
+                  'slots (not counted as sent)')
         if r['skipped']:
-            print(f'  {name}: {r["skipped"]} outputs missing; the longest stamp gap, '
+            print(f'  {LABELS[key]}: {r["skipped"]} outputs missing; the longest stamp gap, '
                   f'{r["largest_gap_ms"]:.1f} ms, at {r["gap_at_s"]:.1f} s')
-    print(f'ratio dynamics / relay: p50 {node["p50_ms"] / relay["p50_ms"]:.2f}x, '
-          f'p99 {node["p99_ms"] / relay["p99_ms"]:.2f}x')
+    relay = rows['relay']
+    for key, r in rows.items():
+        if key != 'relay':
+            print(f'ratio {LABELS[key]} / relay: p50 {r["p50_ms"] / relay["p50_ms"]:.2f}x, '
+                  f'p99 {r["p99_ms"] / relay["p99_ms"]:.2f}x, CPU per tick '
+                  f'{r["cpu_ms_per_tick"] / relay["cpu_ms_per_tick"]:.2f}x')
+    node = rows['dynamics']
     print(f'target: {rate:g} Hz sustained, no tick skipped, p99 under 2 ms: '
           f'{"met" if node["skipped"] == 0 and node["p99_ms"] < 2.0 else "NOT met"}')
+
+
+def _memory(row, rate, seconds):
+    """Print the memory run's figures and PASS or FAIL; return whether it passed."""
+    growth = row['rss_end_mb'] - row['rss_start_mb']
+    passed = growth < MEMORY_GROWTH_LIMIT
+    print(f'\nmemory: the node (lean loop) at {rate:g} Hz for {seconds:g} s: resident '
+          f'{row["rss_start_mb"]:.1f} MB after the warm-up, {row["rss_end_mb"]:.1f} MB at the '
+          f'end, growth {growth:+.2f} MB (limit {MEMORY_GROWTH_LIMIT:g} MB): '
+          f'{"PASS" if passed else "FAIL"}')
+    if row['skipped']:
+        print(f'  {row["skipped"]} outputs missing of {row["sent"]}')
+    return passed
 
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rate', type=float, default=1000.0, help='input rate [Hz]')
     parser.add_argument('--seconds', type=float, default=10.0, help='load duration [s]')
+    parser.add_argument('--memory-seconds', type=float, default=60.0,
+                        help='load duration of the memory run [s]; 0 = no memory run')
     parser.add_argument('--priority', type=int, default=0,
                         help='SCHED_FIFO priority of the tuned run (1-99); 0 (default) = '
                         'normal scheduling there too')
@@ -324,10 +414,14 @@ def main():
                         'then competes for the two cores too)')
     parser.add_argument('--results', type=Path, default=RESULTS, help='JSON file to write')
     args = parser.parse_args()
+    if args.rate <= 0 or args.seconds <= 0 or args.memory_seconds < 0:
+        parser.error('--rate and --seconds must be > 0, --memory-seconds >= 0')
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     script = str(Path(__file__).resolve())
     node_args = ['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)]
-    runs = {'normal': ([script, 'relay', '0', '-1'], node_args)}
+    runs = {'normal': {'relay': [script, 'relay', '0', '-1'], 'dynamics': node_args,
+                       'dynamics_single_threaded': [*node_args, '-p', 'executor:=single_threaded'],
+                       'dynamics_events': [*node_args, '-p', 'executor:=events']}}
     priority, latency, refusals = args.priority, args.cpu_latency, []
     if priority and (refused := _refusal(priority, -1)):
         priority, refusals = 0, refusals + [refused]
@@ -336,24 +430,34 @@ def main():
     tuning = ([f'SCHED_FIFO {priority}'] if priority else []) + (
         [f'cpu_dma_latency {latency} us'] if latency >= 0 else [])
     if tuning:
-        runs['tuned'] = ([script, 'relay', str(priority), str(latency)],
-                         [*node_args, '-p', f'thread_priority:={priority}',
-                          '-p', f'cpu_dma_latency:={latency}'])
+        runs['tuned'] = {'relay': [script, 'relay', str(priority), str(latency)],
+                         'dynamics': [*node_args, '-p', f'thread_priority:={priority}',
+                                      '-p', f'cpu_dma_latency:={latency}']}
     results = {'rate_hz': args.rate, 'seconds': args.seconds,
                'tuning': ', '.join(tuning) or 'none'}
     print(f'node benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
           'from another process')
-    titles = {'normal': "the node's defaults (normal scheduling, no CPU latency request)",
+    titles = {'normal': "the node's defaults (normal scheduling, no CPU latency request) with "
+                        'each serving loop',
               'tuned': f"real-time tuned ({', '.join(tuning)}) relay and node"}
-    for name, (relay_args, server_args) in runs.items():
-        rows = (measure(relay_args, args.rate, args.seconds, full_output=False),
-                measure(server_args, args.rate, args.seconds, full_output=args.all_outputs))
-        results[name] = dict(zip(('relay', 'dynamics'), rows))
+    for name, servers in runs.items():
+        rows = {key: measure(server_args, args.rate, args.seconds,
+                             full_output=args.all_outputs and key != 'relay')
+                for key, server_args in servers.items()}
+        results[name] = rows
         _table(f'{titles[name]} (load and receiver: normal)', rows, args.rate)
+    passed = True
+    if args.memory_seconds:
+        row = measure(node_args, args.rate, args.memory_seconds, full_output=args.all_outputs)
+        passed = _memory(row, args.rate, args.memory_seconds)
+        results['memory'] = {'seconds': args.memory_seconds, 'limit_mb': MEMORY_GROWTH_LIMIT,
+                             'growth_mb': row['rss_end_mb'] - row['rss_start_mb'],
+                             'passed': passed, 'dynamics': row}
     for refused in refusals:
         print(f'\nnot tuned: {refused}')
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(results, indent=2) + '\n')
+    return 0 if passed else 1
 
 
 if __name__ == '__main__':
@@ -365,4 +469,4 @@ if __name__ == '__main__':
     elif len(sys.argv) > 1 and sys.argv[1] == 'probe':
         sys.exit('; '.join(_tune(int(sys.argv[2]), int(sys.argv[3]))[1]) or None)
     else:
-        main()
+        sys.exit(main())
