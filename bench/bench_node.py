@@ -1,6 +1,6 @@
 """Node benchmark: the dynamics node fed at 1 kHz by another process, against a relay baseline.
 
-    python bench/bench_node.py [--rate 1000] [--seconds 10]
+    python bench/bench_node.py [--rate 1000] [--seconds 10] [--memory-seconds 60]
 
 Three processes: a load publisher (base_state then joint_states at ``--rate``, both stamped
 with the time just before the pair is published), the node under test, and this one, which
@@ -30,7 +30,8 @@ the tick from cold caches), and, given ``--priority``, the server's threads unde
 (its ``thread_priority``; not by default: with the load and the receiver at normal priority,
 which they keep throughout, a server under SCHED_FIFO can hold them off and so lengthen its
 own measured tail). The relay is tuned the same way.
-Writes bench/results/node.json (``--results``). At the defaults, some four minutes.
+Writes bench/results/node.json (``--results``). At the defaults, seven runs: about three
+minutes.
 """
 
 import argparse
