@@ -11,8 +11,7 @@ import math
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
-from scipy.linalg import lapack
-
+from helpers import lapack_failure
 from helpers.decoded_inputs import MS, T0, base_input, joint_input, state
 from helpers.robot_io import joint_state, odometry
 
@@ -116,24 +115,20 @@ def test_timer_mode_holds_the_latest_joint_state_and_refuses_it_when_stale(core,
     assert session.on_timer(T0 + 200 * MS).reason == "stale_joint_state"
 
 
-def _failing(routine):
-    """``routine`` with LAPACK's ``info`` set to 1 (did not converge) in its result."""
-    def fail(*args, **kwargs):
-        *values, _ = routine(*args, **kwargs)
-        return (*values, 1)
-    return fail
-
-
-def test_a_lapack_failure_is_counted_and_the_next_input_served(core, robot, monkeypatch):
-    session = _session(core, robot)
+def test_a_lapack_failure_is_counted_and_the_next_input_served(robot):
+    failing = [True]
+    installed = lapack_failure.install(lambda: failing[0])
+    try:
+        session = _session(DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"]), robot)
+    finally:
+        installed.restore()  # the core keeps the failing routines; later cores do not
     q, v = state(robot)
     session.base_state(base_input(q, v, T0))
-    with monkeypatch.context() as patch:
-        for name in ("dgesvd", "dgesdd"):
-            patch.setattr(lapack, name, _failing(getattr(lapack, name)))
-        failed = session.joint_state(joint_input(robot, q, v, T0 + MS))
+    failed = session.joint_state(joint_input(robot, q, v, T0 + MS))
     assert failed.reason == "numerical_failure" and "LinAlgError" in failed.detail
+    assert installed.failed >= 1
     assert session.health.rejected == {"numerical_failure": 1}
+    failing[0] = False
     served = session.joint_state(joint_input(robot, q, v, T0 + 2 * MS))
     assert isinstance(served, Served) and math.isfinite(served.tick.sigma_g)
 

@@ -36,6 +36,7 @@ from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 from .core import (ROBOTS, SUGGESTED_THRESHOLDS, DynamicsCore, ParameterError,
                    RobotConfigError, load_robot)
 from .session import TICK_MODES
+from .spin import EXECUTORS
 
 __all__ = [
     'DYNAMICS_NODE_PARAMETERS', 'DYNAMICS_PARAMETERS', 'DynamicsParameters', 'LOCK_NONE',
@@ -298,6 +299,10 @@ DYNAMICS_PARAMETERS = (
           'local) whose URDF the model is built from, with the base overrides, instead of '
           'robot / urdf_path / robot_description; no input is served until one arrives, a new '
           "one rebuilds the model; '' = off"),
+    Param('executor', Type.STRING, 'lean', "serving loop in joint_state mode: 'lean' (the "
+          "project's, see ffm_dynamics.spin), 'single_threaded' or 'events' (rclpy's stock "
+          "and events executors); timer mode serves with 'single_threaded' unless 'events'",
+          choices=EXECUTORS),
     Param('markers_rate', Type.DOUBLE, 30.0, 'rate of ~/markers (RViz MarkerArray), built '
           'only while subscribed [Hz]', range=(0.1, 1000.0)),
 )
@@ -372,6 +377,7 @@ class DynamicsParameters:
     lambda_j: float
     hysteresis: float
     tick_mode: str
+    executor: str
     tick_rate: float
     stale_timeout: float
     reduced_dynamics_decimation: int
@@ -380,6 +386,7 @@ class DynamicsParameters:
     thread_priority: int
     cpu_dma_latency: int
     robot_description_topic: str
+    executor: str
     markers_rate: float
 
     @classmethod
