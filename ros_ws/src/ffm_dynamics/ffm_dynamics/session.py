@@ -4,7 +4,7 @@
 Transport-free (no ROS module): the node (:mod:`ffm_dynamics.node`) hands it the CDR bytes
 its raw subscriptions take, the offline analyser (:mod:`ffm_dynamics.bag.analysis`) those of
 a bag's messages, either may hand it decoded :mod:`ffm_dynamics.inputs` instead. For each
-input it returns what to do: :class:`Served` (a core ``Tick`` to fill into the outputs),
+input it returns what to do: :class:`Served` (a core ``Tick`` to write the outputs from),
 :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state before the
 first valid base state: nothing is wrong, nothing to publish) or None (nothing to report).
 It owns the rule of :mod:`ffm_dynamics.pairing`, the rejection counters and rates of
@@ -35,7 +35,7 @@ TICK_MODES = ('joint_state', 'timer')
 
 @dataclass(frozen=True, slots=True)
 class Served:
-    """A tick to publish: fill the outputs from ``tick``, stamped ``stamp_ns``."""
+    """A tick to publish: the outputs of ``tick``, stamped ``stamp_ns``."""
 
     tick: Tick
     stamp_ns: int

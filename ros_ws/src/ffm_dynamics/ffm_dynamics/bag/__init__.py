@@ -2,6 +2,7 @@
 
 Bags are read and written with ``rosbags`` (pip). Messages travel as the CDR bytes a bag
 stores: ``ffm-replay`` publishes them as they are, ``ffm-record`` writes what it takes, and
-``ffm-analyze`` (de)serializes them with rclpy's type support, with no DDS involved. The
+``ffm-analyze`` reads its inputs from them and writes its outputs as them, as the node does
+(:mod:`ffm_dynamics.cdr`, :mod:`ffm_dynamics.cdr_out`), with no DDS involved. The
 message definitions a bag carries come from :mod:`ffm_dynamics.bag.typestore`.
 """
