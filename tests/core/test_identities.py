@@ -71,6 +71,29 @@ def test_nu_e_decomposition(case):
         assert rel_err(tick.j_oplus, j_oplus) < ROUND_OFF
 
 
+def test_ee_pose_relative_to_com_is_pinocchio_placement_minus_com(case):
+    desc = robot(*case)
+    for q, v, tick, model, data in _each(*case):
+        o_e = data.oMf[desc.ee_frame_id]
+        assert rel_err(tick.ee_position_com, o_e.translation - data.com[0]) < ROUND_OFF
+        assert rel_err(tick.ee_rotation, o_e.rotation) < ROUND_OFF
+
+
+def test_linear_nu_e_oplus_is_ee_velocity_relative_to_com_in_ee_axes(case):
+    # Central difference of p_e - p_c along v through pin.integrate: error O(h^2) ~ 1e-10
+    # relative for h = 1e-5 against round-off ~1e-16 / h ~ 1e-11; 1e-7 leaves margin for
+    # curvature at the random states.
+    h = 1e-5
+    desc = robot(*case)
+    for q, v, tick, model, data in _each(*case):
+        ends = []
+        for sign in (1.0, -1.0):
+            _, moved = _pin_state(*case, pin.integrate(model, q, sign * h * v), v)
+            ends.append(moved.oMf[desc.ee_frame_id].translation - moved.com[0])
+        rate = (ends[0] - ends[1]) / (2.0 * h)
+        assert rel_err(tick.nu_e_oplus[:3], tick.ee_rotation.T @ rate) < 1e-7
+
+
 def test_gamma_maps_v_to_v_c_w_b_nu_e_oplus(case):
     desc = robot(*case)
     rng = np.random.default_rng(7)

@@ -1,6 +1,7 @@
 """The node, as its own process over DDS, publishes exactly the core's Tick on the same inputs."""
 
 import numpy as np
+import pinocchio as pin
 import pytest
 import yaml
 from nav_msgs.msg import Odometry
@@ -57,6 +58,21 @@ def _assert_outputs_equal(out, tick):
         np.testing.assert_allclose(_matrix(getattr(r, field)), value, rtol=TOL,
                                    atol=TOL * scale, err_msg=field)
     assert r.decoupling_residual == pytest.approx(tick.decoupling_residual, rel=TOL, abs=TOL)
+    position, orientation = r.ee_pose_com.position, r.ee_pose_com.orientation
+    np.testing.assert_allclose([position.x, position.y, position.z], tick.ee_position_com,
+                               rtol=TOL, atol=TOL)
+    rotation = pin.Quaternion(orientation.w, orientation.x, orientation.y,
+                              orientation.z).toRotationMatrix()
+    np.testing.assert_allclose(rotation, tick.ee_rotation, atol=TOL)
+
+
+def _assert_base_is_the_input(reduced, q, v):
+    """The base orientation and rate of the message are those of the base state paired."""
+    o = reduced.base_orientation
+    np.testing.assert_allclose([o.x, o.y, o.z, o.w], q[3:7] / np.linalg.norm(q[3:7]),
+                               rtol=TOL, atol=TOL)
+    np.testing.assert_allclose([reduced.w_b.x, reduced.w_b.y, reduced.w_b.z], v[3:6],
+                               rtol=TOL, atol=TOL)
 
 
 def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
@@ -75,6 +91,7 @@ def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
                     core.step(PROBE_Q, PROBE_V)
             tick = core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
             _assert_outputs_equal(out, tick)
+            _assert_base_is_the_input(out["reduced_dynamics"], q, v)
             for o in out.values():
                 assert (o.header.stamp.sec, o.header.stamp.nanosec) == divmod(ns, 10**9)
             assert out["conditioning"].header.frame_id == "panda_link0"

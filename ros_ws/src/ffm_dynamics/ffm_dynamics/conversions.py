@@ -19,6 +19,7 @@ from array import array
 from dataclasses import dataclass
 
 import numpy as np
+import pinocchio as pin
 from builtin_interfaces.msg import Time
 from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
@@ -317,16 +318,31 @@ def fill_self_motion(msg: SelfMotion, tick, stamp) -> SelfMotion:
     return msg
 
 
+def _quaternion_xyzw(rotation: np.ndarray) -> list:
+    """Unit quaternion x y z w (w >= 0) of a rotation matrix."""
+    xyzw = pin.Quaternion(rotation).normalized().coeffs()
+    return (xyzw if xyzw[3] >= 0.0 else -xyzw).tolist()
+
+
 def _fill_matrix(msg: Matrix, values: np.ndarray):
     msg.rows, msg.cols = values.shape
     msg.data = _doubles(values)
 
 
-def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp) -> ReducedDynamics:
-    """Copy a core ``Tick``'s reduced equations of motion into ``msg``."""
+def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp, base) -> ReducedDynamics:
+    """Copy a core ``Tick``'s reduced equations of motion into ``msg``; ``base`` is the
+    ``(q_base, v_base)`` the tick used (:attr:`~ffm_dynamics.pairing.InputPairing.tick_base`)."""
+    q_base, v_base = base
     msg.header.stamp = stamp
     msg.mass = tick.mass
     msg.v_c.x, msg.v_c.y, msg.v_c.z = tick.v_c.tolist()
+    msg.w_b.x, msg.w_b.y, msg.w_b.z = v_base[3:6].tolist()
+    position, orientation = msg.ee_pose_com.position, msg.ee_pose_com.orientation
+    position.x, position.y, position.z = tick.ee_position_com.tolist()
+    orientation.x, orientation.y, orientation.z, orientation.w = _quaternion_xyzw(
+        tick.ee_rotation)
+    base_q = msg.base_orientation
+    base_q.x, base_q.y, base_q.z, base_q.w = q_base[3:7].tolist()
     msg.nu_e_oplus = tick.nu_e_oplus
     msg.zeta = tick.zeta
     _fill_matrix(msg.gamma, tick.gamma)

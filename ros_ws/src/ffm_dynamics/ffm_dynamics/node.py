@@ -188,7 +188,8 @@ class DynamicsNode(Node):
             self._decimation_count = 0
             # The largest message (about 8 kB): filled and serialised only for a listener.
             if self._pub_reduced.get_subscription_count():
-                self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
+                self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp,
+                                                                self._pairing.tick_base))
         self.health.published()
 
     def _publish_diagnostics(self):

@@ -58,6 +58,8 @@ class InputPairing:
         the base's part of Pinocchio's ``q`` (position [m], quaternion xyzw; 7) and ``v``
         (twist in the base frame [m/s, rad/s]; 6)."""
         self.last_joint_stamp_ns = None
+        self.tick_base = None
+        """``(q_base, v_base)`` of the base state the last tick was computed with."""
 
     def accept_base(self, base: BaseStateInput):
         """Take a base state as the one in force.
@@ -79,7 +81,7 @@ class InputPairing:
     def tick(self, joints: JointStateInput):
         """Step the core on a joint state and the base state paired with it; return the Tick."""
         positions, velocities = self.reader.read(joints)
-        q_base, v_base = self._base_for(joints.stamp_ns)
+        q_base, v_base = self.tick_base = self._base_for(joints.stamp_ns)
         # The base part was validated when accepted; the core's step validates the whole.
         return self.core.step(np.concatenate((q_base, positions)),
                               np.concatenate((v_base, velocities)))

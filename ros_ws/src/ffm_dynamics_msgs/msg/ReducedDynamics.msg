@@ -9,6 +9,13 @@ std_msgs/Header header
 
 float64 mass                   # total system mass m [kg]
 geometry_msgs/Vector3 v_c      # system centre-of-mass velocity, world frame [m/s]
+geometry_msgs/Vector3 w_b      # base angular velocity, base frame [rad/s] (nu[3:6])
+# Pose of the end effector relative to the system CoM: position p_e - p_c in world axes [m],
+# orientation R_we (EE axes in the world frame). A controller's EE error needs nothing else.
+geometry_msgs/Pose ee_pose_com
+# Base orientation R_wb of the base state this tick was computed with (the one paired with
+# the joint state of header.stamp), so that a consumer's attitude error matches the tick.
+geometry_msgs/Quaternion base_orientation
 float64[6] nu_e_oplus          # circumcentroidal EE twist, EE frame, [linear m/s; angular rad/s]
 float64 zeta                   # self-motion speed z_a . v [per unit of k_hat]; 0 when n = 6
 Matrix gamma                   # coordinated map Gamma, 12 x (6+n) [mixed SI]

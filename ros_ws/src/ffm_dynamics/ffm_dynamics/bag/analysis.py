@@ -158,7 +158,7 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
                 if decimation >= params.reduced_dynamics_decimation:
                     decimation = 0
                     writer.write(conns['reduced_dynamics'], log_ns, serialize_message(
-                        fill_reduced_dynamics(outputs[2], tick, stamp)))
+                        fill_reduced_dynamics(outputs[2], tick, stamp, pairing.tick_base)))
         except BaseException:
             if writer is not None:
                 writer.abort()

@@ -179,6 +179,7 @@ class DynamicsCore:
         gamma_dot[6:9] += self._skew_map.dot(nu[9:12]).dot(r_ec_jcom[0])
         jbar_full = jb[0]
         jbar_v = jbar_full[:, 6:]
+        ee_placement = pin.updateFramePlacement(model, data, fid)  # joints placed by crba
 
         j_oplus = gamma[6:12, 6:]
         u, s, vt = svd_full(j_oplus)
@@ -284,7 +285,8 @@ class DynamicsCore:
             'sigma_c2': th.sigma_c2, 'sigma_c3': th.sigma_c3, 'lambda_j': lambda_j,
             'frozen': frozen, 'freeze_unavailable': freeze_unavailable, 'mass': self._mass,
             'p_bc': jb.take(self._p_bc_index), 'jbar_v': jbar_v, 'v_c': nu[:3],
-            'nu_e_oplus': nu[6:12], 'zeta': zeta, 'j_oplus': j_oplus, 'j_oplus_inv': j_inv,
+            'ee_position_com': ee_placement.translation - data.com[0],
+            'ee_rotation': ee_placement.rotation.copy(), 'nu_e_oplus': nu[6:12], 'zeta': zeta, 'j_oplus': j_oplus, 'j_oplus_inv': j_inv,
             'gamma': gamma, 'gamma_dot': gamma_dot, 'gamma_ext': gamma_ext,
             'gamma_ext_dot': gamma_ext_dot, 'gamma_ext_inv': inv, 'm': mass_matrix,
             'c': coriolis, 'm_hat': m_hat, 'c_hat': c_hat, 'm_breve': m_hat[3:12, 3:12],

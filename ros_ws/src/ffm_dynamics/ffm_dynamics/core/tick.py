@@ -49,6 +49,10 @@ class Tick:
     """(3, n) mass-averaged linear Jacobian, base frame."""
     v_c: np.ndarray
     """(3,) CoM velocity, world frame [m/s] (Pinocchio's ``data.vcom[0]``)."""
+    ee_position_com: np.ndarray
+    """(3,) EE origin relative to the system CoM, ``p_e - p_c``, world axes [m]."""
+    ee_rotation: np.ndarray
+    """(3, 3) EE orientation R_we (EE axes in the world frame)."""
     nu_e_oplus: np.ndarray
     """(6,) EE twist about the CoM, [linear; angular] in frame e [m/s, rad/s]."""
     zeta: float
@@ -103,7 +107,7 @@ def tick_from_fields(fields):
     """The :class:`Tick` equal to ``Tick(**fields)``; ``fields`` must name every field once.
 
     The generated ``__init__`` of a frozen dataclass pays an ``object.__setattr__`` per field,
-    about 6 us for the 37 fields; here the dict (which the caller gives up) becomes the
+    about 6 us for the 39 fields; here the dict (which the caller gives up) becomes the
     instance's ``__dict__`` in one call.
     """
     tick = _new(Tick)
