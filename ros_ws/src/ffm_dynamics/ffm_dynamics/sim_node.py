@@ -16,11 +16,19 @@ simulated time, which follows the wall clock when ``real_time`` is true and runs
 otherwise (then use ``/clock`` and ``use_sim_time`` on the consumers). The simulation takes
 ``round(1 / (publish_rate * timestep))`` physics steps between publishes. With ``duration``
 > 0 the node exits 0 after that much simulated time.
+
+With ``control_mode`` ``torque`` there is no scripted motion: the robot starts at ``home``
+with the base at ``base_orientation`` and zero momentum, and only the torques commanded on
+``joint_commands`` and ``base_command`` move it, held until replaced and zero after
+``command_timeout`` (:mod:`ffm_dynamics.sim_torque`; ``/diagnostics`` WARN meanwhile).
 """
 
+import math
 import sys
 import threading
 import time
+
+import numpy as np
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
@@ -37,8 +45,11 @@ from .params import (B, D, DA, S, declare_robot_parameters, declare_table, examp
                      load_robot_from_parameters, parameter_value)
 from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
+from .sim_torque import TorqueInputs
 from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
                              DEFAULT_SIGMA_TURN, plan_pass)
+
+CONTROL_MODES = ('trajectory', 'torque')
 
 #: Behind the schedule by more than this [s] (a stalled machine), real time is re-anchored
 #: instead of catching up in a burst.
@@ -67,7 +78,26 @@ PARAMETERS = (
      {'lo': 0.1, 'hi': 1.0e6}),
     ('kp', DEFAULT_KP, D, 'tracker position gain [1/s^2]', {'lo': 0.0, 'hi': 1.0e6}),
     ('kd', DEFAULT_KD, D, 'tracker velocity gain [1/s]', {'lo': 0.0, 'hi': 1.0e4}),
+    ('control_mode', 'trajectory', S, f"{' or '.join(CONTROL_MODES)}: the scripted pass, or "
+     'only the torques commanded on joint_commands and base_command move the robot', {}),
+    ('command_timeout', 0.05, D, 'torque mode: a command older than this falls to zero '
+     '[s of simulated time]', {'lo': 1e-4, 'hi': 1.0e3}),
+    ('lockstep', False, B, 'torque mode, real_time false: after each publish wait for the '
+     'commands computed from it before stepping on', {}),
+    ('base_orientation', [0.0, 0.0, 0.0, 1.0], DA,
+     'initial base orientation R_wb, quaternion x y z w (normalised); the robot starts at '
+     'home with zero momentum', {}),
 )
+
+
+def initial_base_quaternion(values):
+    """The ``base_orientation`` parameter as a unit quaternion x y z w; ValueError if unusable."""
+    quat = np.asarray(values, dtype=float)
+    norm = float(np.linalg.norm(quat)) if quat.shape == (4,) else 0.0
+    if not (math.isfinite(norm) and norm > 0.0):
+        raise ValueError(f'base_orientation={list(values)!r} is not a non-zero quaternion '
+                         'x y z w (4 finite numbers)')
+    return quat / norm
 
 
 class SimNode(Node):
@@ -85,6 +115,10 @@ class SimNode(Node):
         p = {name: parameter_value(self, name) for name, *_ in PARAMETERS}
         if p['integrator'] not in INTEGRATORS:
             raise ValueError(f"integrator={p['integrator']!r} is not one of {INTEGRATORS}")
+        base_quaternion = initial_base_quaternion(p['base_orientation'])
+        torque_mode = p['control_mode'] == 'torque'
+        if p['control_mode'] not in CONTROL_MODES:
+            raise ValueError(f"control_mode={p['control_mode']!r} is not one of {CONTROL_MODES}")
         try:
             motion = plan_pass(self.robot, home=p['home'], target=p['target'],
                                sigma_turn=p['sigma_turn'], period=p['period'],
@@ -93,8 +127,9 @@ class SimNode(Node):
             raise ValueError(f'trajectory (home, target, sigma_turn): {exc}') from exc
         self.motion = motion
         self.sim = Simulator(self.robot, timestep=p['timestep'], integrator=p['integrator'],
-                             tracker=ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
-        self.sim.reset(motion.home)
+                             tracker=None if torque_mode else
+                             ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
+        self.sim.reset(motion.home, base_quaternion_xyzw=base_quaternion)
         self.steps_per_publish = max(1, round(1.0 / (p['publish_rate'] * self.sim.timestep)))
         self.period = self.steps_per_publish * self.sim.timestep
         self.real_time = p['real_time']
@@ -107,6 +142,11 @@ class SimNode(Node):
                           if p['publish_clock'] else None)
         self.start_ns = self.get_clock().now().nanoseconds
         self.published = 0
+        self.torque = None
+        if torque_mode:
+            self.torque = TorqueInputs(self, self.sim.joint_names, p['command_timeout'],
+                                       p['lockstep'] and not self.real_time)
+            self.create_timer(1.0, self.torque.publish_diagnostics)
         self.get_logger().info(
             f'simulating {self.robot.source} ({self.robot.n} joints, base '
             f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '
@@ -117,7 +157,10 @@ class SimNode(Node):
     def publish(self):
         """Publish the current state on joint_states, base_state (and /clock)."""
         q, v = self.sim.state()
-        stamp = stamp_from_ns(self.start_ns + round(self.sim.time * 1e9))
+        stamp_ns = self.start_ns + round(self.sim.time * 1e9)
+        stamp = stamp_from_ns(stamp_ns)
+        if self.torque is not None:
+            self.torque.published(stamp_ns)
         n = self.sim.n
         self.joint_pub.publish(joint_state_msg(
             self.sim.joint_names, q[7:7 + n], v[6:6 + n], self.sim.effort, stamp))
@@ -136,6 +179,9 @@ class SimNode(Node):
         while rclpy.ok() and not stop.requested:
             if self.duration > 0.0 and self.sim.time >= self.duration - 0.5 * self.period:
                 return
+            if self.torque is not None:
+                applied = self.torque.command(self.start_ns + round(self.sim.time * 1e9))
+                self.sim.apply(applied.joint_torques, applied.base_torque)
             self.sim.step(self.steps_per_publish)
             self.publish()
             if not self.real_time:

@@ -139,6 +139,14 @@ class Simulator:
         mujoco.mj_forward(self.model, self.data)
         self.effort = np.zeros(self.n)
 
+    def apply(self, joint_torques, base_torque):
+        """Hold arm torques (n) [N m or N] and a base torque (3, base frame) [N m] over the
+        next steps (without a tracker). MuJoCo's free-joint angular velocity is in the base
+        frame, so its generalized force is the base-frame torque as given."""
+        self.effort = np.array(joint_torques, dtype=float)
+        self.data.qfrc_applied[self.mj.dof_adr] = self.effort
+        self.data.qfrc_applied[3:6] = base_torque
+
     def step(self, count=1):
         """Advance ``count`` physics steps, asking the tracker for torques before each."""
         for _ in range(count):
