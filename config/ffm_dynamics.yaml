@@ -34,3 +34,25 @@
     # /dev/cpu_dma_latency; needs root, else a warning): 0 keeps idle CPUs polling, which
     # halves the node's latency tail on a VM and draws more power. -1 = no request.
     cpu_dma_latency: -1
+
+# The coordinated controller (ros2 run ffm_dynamics coordinated_controller): base attitude
+# and EE pose relative to the system CoM, on the dynamics node's outputs; the robot above
+# (only its effort limits are used). Read-only but feed_forward.
+coordinated_controller:
+  ros__parameters:
+    k_base: 100.0             # [N m/rad] base attitude stiffness
+    d_base: 100.0             # [N m s/rad] base angular damping
+    k_position: 400.0         # [N/m] EE position stiffness
+    d_position: 60.0          # [N s/m] EE linear damping
+    k_orientation: 10.0       # [N m/rad] EE orientation stiffness
+    d_orientation: 2.0        # [N m s/rad] EE angular damping
+    d_zeta: 1.0               # [mu_k units per s] self-motion damping
+    feed_forward: true        # M_breve a_r + C_breve nu_r + C_c v_c; dropped when frozen
+    base_torque_limit: 50.0   # [N m] per axis (reaction wheels); joints: the URDF's limits
+    base_attitude_target: [0.0]   # quaternion x y z w; [0.0] = hold the first tick's
+    ee_position_target: [0.0]     # [m] p_e - p_c in world axes; [0.0] = hold the first's
+    ee_orientation_target: [0.0]  # quaternion x y z w of R_we; [0.0] = hold the first's
+    circle_radius: 0.0        # [m] EE circle in the world y-z plane; 0 = none
+    circle_period: 4.0        # [s]
+    circle_start: 0.0         # [s] after the first tick
+    diagnostics_period: 1.0   # [s]

@@ -13,6 +13,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
+from ffm_dynamics.controller_node import PARAMETERS as CONTROLLER_PARAMETERS
 from ffm_dynamics.params import DYNAMICS_PARAMETERS, ROBOT_PARAMETERS
 from ffm_dynamics.sim_node import PARAMETERS as SIM_PARAMETERS
 
@@ -21,6 +22,7 @@ LAUNCH_FILES = sorted(SOURCE.glob("*.launch.py"))
 DECLARED = {
     "dynamics_node": {row[0] for row in ROBOT_PARAMETERS + DYNAMICS_PARAMETERS},
     "sim_node": {row[0] for row in ROBOT_PARAMETERS + SIM_PARAMETERS},
+    "coordinated_controller": {row[0] for row in ROBOT_PARAMETERS + CONTROLLER_PARAMETERS},
 }
 
 

@@ -117,3 +117,16 @@ def test_joint_torques_are_internal_momentum_stays_zero(panda_bus):
 
 def _rotation(q):
     return pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
+
+
+def test_reset_gives_the_com_velocity_asked_and_no_angular_momentum(panda_bus):
+    # One 6x6 solve on a well-conditioned block: round-off of momenta ~100 kg m/s.
+    sim = Simulator(panda_bus)
+    v_c = np.array([0.01, -0.02, 0.03])
+    quat = np.array([0.1, 0.2, 0.3, 0.9])
+    sim.reset(HOME_CONFIGURATIONS['panda'], base_quaternion_xyzw=quat / np.linalg.norm(quat),
+              com_velocity=v_c)
+    linear, angular = sim.momentum()
+    np.testing.assert_allclose(sim.com_velocity(), v_c, rtol=1e-12)
+    np.testing.assert_allclose(linear, sim.total_mass() * v_c, rtol=1e-12)
+    np.testing.assert_allclose(angular, 0.0, atol=1e-12)

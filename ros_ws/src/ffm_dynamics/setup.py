@@ -26,6 +26,7 @@ setup(
         "console_scripts": [
             "dynamics_node = ffm_dynamics.node:main",
             "sim_node = ffm_dynamics.sim_node:main",
+            "coordinated_controller = ffm_dynamics.controller_node:main",
             "ffm-replay = ffm_dynamics.bag.replay:main",
             "ffm-record = ffm_dynamics.bag.record:main",
             "ffm-analyze = ffm_dynamics.bag.analyze:main",

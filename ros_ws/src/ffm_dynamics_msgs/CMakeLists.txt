@@ -11,6 +11,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/Conditioning.msg"
   "msg/SelfMotion.msg"
   "msg/ReducedDynamics.msg"
+  "msg/ControllerState.msg"
   DEPENDENCIES std_msgs geometry_msgs
 )
 

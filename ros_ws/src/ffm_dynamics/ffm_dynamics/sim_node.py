@@ -86,7 +86,9 @@ PARAMETERS = (
      'commands computed from it before stepping on', {}),
     ('base_orientation', [0.0, 0.0, 0.0, 1.0], DA,
      'initial base orientation R_wb, quaternion x y z w (normalised); the robot starts at '
-     'home with zero momentum', {}),
+     'home with zero angular momentum', {}),
+    ('com_velocity', [0.0, 0.0, 0.0], DA, 'initial velocity of the system CoM, world frame '
+     '[m/s] (3): its linear momentum, constant under the internal and base torques', {}),
 )
 
 
@@ -129,7 +131,12 @@ class SimNode(Node):
         self.sim = Simulator(self.robot, timestep=p['timestep'], integrator=p['integrator'],
                              tracker=None if torque_mode else
                              ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
-        self.sim.reset(motion.home, base_quaternion_xyzw=base_quaternion)
+        com_velocity = np.asarray(p['com_velocity'], dtype=float)
+        if com_velocity.shape != (3,) or not np.isfinite(com_velocity).all():
+            raise ValueError(f"com_velocity={list(p['com_velocity'])!r} is not 3 finite numbers "
+                             '[m/s]')
+        self.sim.reset(motion.home, base_quaternion_xyzw=base_quaternion,
+                       com_velocity=com_velocity)
         self.steps_per_publish = max(1, round(1.0 / (p['publish_rate'] * self.sim.timestep)))
         self.period = self.steps_per_publish * self.sim.timestep
         self.real_time = p['real_time']

@@ -119,14 +119,16 @@ class Simulator:
         return q, v
 
     def reset(self, q_arm, qdot_arm=None, *, base_position=(0.0, 0.0, 0.0),
-              base_quaternion_xyzw=(0.0, 0.0, 0.0, 1.0)):
-        """Start over at time 0 with the given arm state and zero total momentum.
+              base_quaternion_xyzw=(0.0, 0.0, 0.0, 1.0), com_velocity=(0.0, 0.0, 0.0)):
+        """Start over at time 0 with the given arm state, zero angular momentum and the
+        linear momentum of a CoM moving at ``com_velocity`` (world frame) [m/s].
 
         The base velocity is the one that makes the total linear and angular momentum zero
         given the arm's joint velocities ``qdot_arm`` [rad/s or m/s] (default zero): MuJoCo's
         mass-matrix rows of the free joint are the generalized momenta conjugate to its
         coordinates, i.e. the linear momentum (world frame) and the angular momentum about
-        the base origin (base frame); both zero means zero momentum about every point.
+        the base origin (base frame). The linear one is set to ``m v_c`` and the one about
+        the base origin to ``p_bc x m v_c``, which is zero angular momentum about the CoM.
         """
         q_arm = np.asarray(q_arm, dtype=float)
         qdot_arm = np.zeros(self.n) if qdot_arm is None else np.asarray(qdot_arm, dtype=float)
@@ -135,6 +137,10 @@ class Simulator:
         self.set_state(q, np.concatenate([np.zeros(6), qdot_arm]))
         mujoco.mj_fullM(self.model, self.data, self._full_m)
         rhs = -self._full_m[0:6, self.mj.dof_adr] @ qdot_arm
+        linear = self.total_mass() * np.asarray(com_velocity, dtype=float)
+        p_bc_world = self.data.subtree_com[self.mj.base_body] - self.data.qpos[0:3]
+        rhs[0:3] += linear
+        rhs[3:6] += _quat_wxyz_to_matrix(self.data.qpos[3:7]).T @ np.cross(p_bc_world, linear)
         self.data.qvel[0:6] = np.linalg.solve(self._full_m[0:6, 0:6], rhs)
         mujoco.mj_forward(self.model, self.data)
         self.effort = np.zeros(self.n)

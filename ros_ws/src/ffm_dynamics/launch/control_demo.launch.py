@@ -1,0 +1,50 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The closed loop: the simulator in torque mode, the dynamics node and the controller.
+
+    ros2 launch ffm_dynamics control_demo.launch.py [params_file:=...] [robot:=panda]
+        [circle_radius:=0.05] [circle_period:=4.0] [feed_forward:=true]
+    ros2 topic echo /coordinated_controller/state
+
+All three read the same parameter file (the same robot); the simulator starts at rest at
+its home pose and only the controller's torques move it. The EE follows a circle relative
+to the system CoM while the base attitude is held.
+"""
+
+from launch import LaunchDescription
+from launch.actions import DeclareLaunchArgument
+from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
+from launch_ros.actions import Node
+from launch_ros.parameter_descriptions import ParameterValue
+from launch_ros.substitutions import FindPackageShare
+
+
+def generate_launch_description():
+    default_params = PathJoinSubstitution(
+        [FindPackageShare('ffm_dynamics'), 'config', 'ffm_dynamics.yaml'])
+    params = [LaunchConfiguration('params_file'), {'robot': LaunchConfiguration('robot')}]
+
+    def number(name):
+        return ParameterValue(LaunchConfiguration(name), value_type=float)
+
+    return LaunchDescription([
+        DeclareLaunchArgument('params_file', default_value=default_params,
+                              description='parameter file of the three nodes'),
+        DeclareLaunchArgument('robot', default_value='panda',
+                              description='example-robot-data robot (panda, xarm7, ur5)'),
+        DeclareLaunchArgument('circle_radius', default_value='0.05',
+                              description='EE circle relative to the CoM [m]; 0 = hold'),
+        DeclareLaunchArgument('circle_period', default_value='4.0',
+                              description='period of the circle [s]'),
+        DeclareLaunchArgument('feed_forward', default_value='true',
+                              description='the law with feed-forward (false: PD alone)'),
+        Node(package='ffm_dynamics', executable='sim_node', name='sim_node', output='screen',
+             parameters=[*params, {'control_mode': 'torque'}]),
+        Node(package='ffm_dynamics', executable='dynamics_node', name='ffm_dynamics',
+             output='screen', parameters=params),
+        Node(package='ffm_dynamics', executable='coordinated_controller',
+             name='coordinated_controller', output='screen', parameters=[*params, {
+                 'circle_radius': number('circle_radius'),
+                 'circle_period': number('circle_period'),
+                 'feed_forward': ParameterValue(LaunchConfiguration('feed_forward'),
+                                                value_type=bool)}]),
+    ])
