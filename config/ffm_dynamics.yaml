@@ -37,7 +37,11 @@
 
 # The coordinated controller (ros2 run ffm_dynamics coordinated_controller): base attitude
 # and EE pose relative to the system CoM, on the dynamics node's outputs; the robot above
-# (only its effort limits are used). Read-only but feed_forward.
+# (only its effort limits are used). The targets, the circle and feed_forward are left to
+# the command line or the launch file (control_demo.launch.py), which a section named for
+# the node here would override: feed_forward (true), base_attitude_target,
+# ee_position_target, ee_orientation_target ([0.0]: hold the first tick's), circle_radius
+# [m] (0: none), circle_period [s] (4), circle_start [s] (0).
 coordinated_controller:
   ros__parameters:
     k_base: 100.0             # [N m/rad] base attitude stiffness
@@ -47,12 +51,5 @@ coordinated_controller:
     k_orientation: 10.0       # [N m/rad] EE orientation stiffness
     d_orientation: 2.0        # [N m s/rad] EE angular damping
     d_zeta: 1.0               # [mu_k units per s] self-motion damping
-    feed_forward: true        # M_breve a_r + C_breve nu_r + C_c v_c; dropped when frozen
     base_torque_limit: 50.0   # [N m] per axis (reaction wheels); joints: the URDF's limits
-    base_attitude_target: [0.0]   # quaternion x y z w; [0.0] = hold the first tick's
-    ee_position_target: [0.0]     # [m] p_e - p_c in world axes; [0.0] = hold the first's
-    ee_orientation_target: [0.0]  # quaternion x y z w of R_we; [0.0] = hold the first's
-    circle_radius: 0.0        # [m] EE circle in the world y-z plane; 0 = none
-    circle_period: 4.0        # [s]
-    circle_start: 0.0         # [s] after the first tick
     diagnostics_period: 1.0   # [s]

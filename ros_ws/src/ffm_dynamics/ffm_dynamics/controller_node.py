@@ -164,6 +164,7 @@ class ControllerNode(Node):
         self.counts = Counter()
         self.last = None  # the last Command
         self.largest_base_force = 0.0
+        self._frozen_in_window = 0  # frozen ticks since the last diagnostics
         self._pending = {'reduced': OrderedDict(), 'self_motion': OrderedDict()}
         self._state_msg = ControllerState()
         self._state_msg.header.frame_id = 'world'
@@ -256,6 +257,7 @@ class ControllerNode(Node):
         self._publish_state(command, state, target, frozen, stamp)
         self.counts['ticks'] += 1
         self.counts['frozen_ticks'] += frozen
+        self._frozen_in_window += frozen
         clipped = int(command.clipped.sum())
         self.counts['clipped_ticks'] += clipped > 0
         self.largest_base_force = max(self.largest_base_force, command.base_force_residual)
@@ -300,14 +302,16 @@ class ControllerNode(Node):
                 level = DiagnosticStatus.ERROR
                 message = (f'base force of the law {self.largest_base_force:.3g} N is not zero'
                            ' to round-off')
-            elif self.feed_forward and not command.feed_forward:
-                level, message = DiagnosticStatus.WARN, ('frozen tier: feed-forward dropped, '
-                                                         'PD and damping only')
+            elif self._frozen_in_window:
+                level, message = DiagnosticStatus.WARN, (
+                    f'frozen tier on {self._frozen_in_window} tick(s): feed-forward dropped, '
+                    'PD and damping only')
             elif command.clipped.any():
                 level, message = DiagnosticStatus.WARN, (
                     f'{int(command.clipped.sum())} torque(s) clipped to their limits')
             elif self.tier == Tier.DAMPED:
                 level, message = DiagnosticStatus.WARN, 'damped tier: control continues'
+        self._frozen_in_window = 0
         status = DiagnosticStatus(level=level, name=f'{self.get_name()}: coordinated control',
                                   message=message, hardware_id=self.base_frame,
                                   values=[KeyValue(key=k, value=v) for k, v in values])

@@ -169,10 +169,12 @@ class SimNode(Node):
         if self.torque is not None:
             self.torque.published(stamp_ns)
         n = self.sim.n
-        self.joint_pub.publish(joint_state_msg(
-            self.sim.joint_names, q[7:7 + n], v[6:6 + n], self.sim.effort, stamp))
+        # Base state first: a dynamics node pairs each joint state with the latest base state
+        # not after it, so the one of the same stamp must be there when the joint state is.
         self.base_pub.publish(odometry_msg(
             q[0:3], q[3:7], v[0:3], v[3:6], stamp, self.world_frame, self.sim.base_frame))
+        self.joint_pub.publish(joint_state_msg(
+            self.sim.joint_names, q[7:7 + n], v[6:6 + n], self.sim.effort, stamp))
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=stamp))
         self.published += 1
