@@ -14,11 +14,14 @@ PYTEST_ARGS ?=
 DEMO_SECONDS ?= 20
 DEMO_OUTPUT ?= demo_output
 DEMO_PARAMS ?=
+DEMO_CONTROL_ARGS ?=
 
-.PHONY: help setup build test demo bench clean
+.PHONY: help setup build test demo demo-control bench clean
 
 help:
 	@echo "make demo   simulator + dynamics node, live view, plots in demo_output/"
+	@echo "make demo-control  simulator (torque mode) + dynamics node + coordinated controller:"
+	@echo "                   EE circle with PD alone, then with feed-forward; plots in demo_output/"
 	@echo "make test   the whole test suite"
 	@echo "make bench  core and node benchmarks (ratios against a floor measured in the same run)"
 	@echo "make clean  remove .venv and the colcon build"
@@ -42,6 +45,10 @@ test: $(BUILD_STAMP)
 demo: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
+
+demo-control: $(BUILD_STAMP)
+	$(ENV) python -m ffm_dynamics.control_demo --output $(DEMO_OUTPUT) \
+		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(DEMO_CONTROL_ARGS)
 
 # Both benches always run (the node's figures also when the core misses its ratio); the
 # status is the core's, whose ratio target bench_core.py checks.
