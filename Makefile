@@ -50,10 +50,11 @@ demo-control: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.control_demo --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(DEMO_CONTROL_ARGS)
 
-# Both benches always run (the node's figures also when the core misses its ratio); the
-# status is the core's, whose ratio target bench_core.py checks.
+# All benches always run (the node's and the control loop's figures also when the core misses
+# its ratio); the status is the core's, whose ratio target bench_core.py checks.
 bench: $(BUILD_STAMP)
-	$(ENV) { python bench/bench_core.py && core=0 || core=$$?; python bench/bench_node.py; exit $$core; }
+	$(ENV) { python bench/bench_core.py && core=0 || core=$$?; python bench/bench_node.py; \
+		python bench/bench_control.py; exit $$core; }
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log
