@@ -97,6 +97,7 @@ def _loop(children, seconds, rate):
 
 
 def main(argv=None):
+    """Both runs, their figures and ratios; exit status 1 when a run gave no figures."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=5.0, help='simulated time [s]')
     parser.add_argument('--rate', type=float, default=200.0, help='states per second [Hz]')

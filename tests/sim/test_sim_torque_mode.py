@@ -94,7 +94,8 @@ def test_torque_mode_holds_commands_times_them_out_and_refuses_a_base_force():
         listener.spin_until(lambda: any(not any(m.effort) for m in listener.messages[
             'joint_states']), 5.0, 'the efforts back to zero')
         level, message, values = _wait_status(
-            listener, lambda level, m, v: level == DiagnosticStatus.WARN and int(v['timeouts']) >= 1,
+            listener,
+            lambda level, m, v: level == DiagnosticStatus.WARN and int(v['timeouts']) >= 1,
             'a timeout reported')
         assert int(values['commands.joint']) >= 1
     finally:

@@ -12,7 +12,8 @@ possible and waits for the commands answering each state, so the loop closes wit
 one period (1 / ``--rate``) whatever the machine's load; ``--real-time`` paces it to the
 wall clock instead, where three Python processes need a machine that keeps up with
 ``--rate``. Prints the loop delay the simulator measured (state published to both commands
-computed from it received) and writes ``control_*.png`` to ``--output``. Exit status 0 when both runs closed the loop, 1 otherwise.
+computed from it received) and writes ``control_*.png`` to ``--output``. Exit status 0 when
+both runs closed the loop, 1 otherwise.
 """
 
 import argparse
