@@ -3,7 +3,7 @@
 
 ``ros2 param dump`` calls the node's ``list_parameters`` service, then ``get_parameters``
 with every listed name; a parameter declared without a value makes rclpy answer that call
-with no values at all (``ros__parameters: {}``). Both nodes run in their own processes.
+with no values at all (``ros__parameters: {}``). Each node runs in its own process.
 """
 
 import pytest
@@ -15,6 +15,7 @@ from helpers.listener import Listener
 from helpers.node_driver import CONFIG, dynamics_node_command
 from helpers.processes import Process, python_module
 
+from ffm_dynamics.controller_node import CONTROLLER_NODE_PARAMETERS
 from ffm_dynamics.params import DYNAMICS_NODE_PARAMETERS, values_from_file
 from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
 
@@ -77,3 +78,15 @@ def test_sim_node_lists_every_parameter_with_its_value(overrides):
             assert dumped[spec.name] == (FINGERS if overrides else ["default"])
         else:
             assert _python(dumped[spec.name]) == _python(spec.default), spec.name
+
+
+def test_coordinated_controller_lists_every_parameter_with_its_value():
+    dumped = _dump("coordinated_controller", python_module(
+        "ffm_dynamics.controller_node", "--ros-args", "--params-file", CONFIG))
+    expected = values_from_file(CONFIG, "coordinated_controller", CONTROLLER_NODE_PARAMETERS)
+    assert {spec.name for spec in CONTROLLER_NODE_PARAMETERS} <= set(dumped)
+    for name, value in expected.items():
+        if name.endswith("_target"):  # NaN sentinels: equal to nothing, itself included
+            assert len(dumped[name]) == 1 and dumped[name][0] != dumped[name][0], name
+        else:
+            assert _python(dumped[name]) == _python(value), name

@@ -107,7 +107,7 @@ def tick_from_fields(fields):
     """The :class:`Tick` equal to ``Tick(**fields)``; ``fields`` must name every field once.
 
     The generated ``__init__`` of a frozen dataclass pays an ``object.__setattr__`` per field,
-    about 6 us for the 37 fields; here the dict (which the caller gives up) becomes the
+    about 6 us for the 39 fields; here the dict (which the caller gives up) becomes the
     instance's ``__dict__`` in one call.
     """
     tick = _new(Tick)
