@@ -1,5 +1,6 @@
 """``ffm-analyze``: the node's outputs computed offline from the fixture bag."""
 
+import bisect
 import difflib
 
 import numpy as np
@@ -109,3 +110,21 @@ def test_parameters_come_from_the_params_file(analyzed, tmp_path):
     assert len(reduced) == joints // 5
     stamps = [stamp_ns(m) for _, m in out[f"{NODE_NS}/conditioning"]]
     assert [stamp_ns(m) for _, m in reduced] == stamps[4::5]
+
+
+def test_reduced_dynamics_carries_the_orientation_and_rate_of_the_base_state_paired(analyzed):
+    """Each tick pairs its joint state with the latest base state not after it (the pairing
+    rule); ``base_orientation`` and ``w_b`` are that base state's. Float64 values copied
+    through but for the quaternion's normalisation on intake: 1e-15 of a unit vector."""
+    bases = sorted(((stamp_ns(m), m) for _, m in analyzed["inputs"]["/base_state"]),
+                   key=lambda pair: pair[0])
+    stamps = [ns for ns, _ in bases]
+    reduced = analyzed["outputs"][f"{NODE_NS}/reduced_dynamics"]
+    assert reduced
+    for _, msg in reduced:
+        paired = bases[bisect.bisect_right(stamps, stamp_ns(msg)) - 1][1]
+        o, w = paired.pose.pose.orientation, paired.twist.twist.angular
+        got = msg.base_orientation
+        np.testing.assert_allclose([got.x, got.y, got.z, got.w], [o.x, o.y, o.z, o.w],
+                                   atol=1e-15)
+        assert [msg.w_b.x, msg.w_b.y, msg.w_b.z] == [w.x, w.y, w.z]

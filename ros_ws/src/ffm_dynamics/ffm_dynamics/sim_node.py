@@ -49,9 +49,9 @@ from .params import (ROBOT_PARAMETERS, UNSET_ARRAY, Param, ParameterError, Type,
                      example_robot_name, is_unset_array, robot_from_values)
 from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
-from .sim_torque import TorqueInputs
 from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
                              DEFAULT_SIGMA_TURN, plan_pass)
+from .sim_torque import TorqueInputs
 
 CONTROL_MODES = ('trajectory', 'torque')
 
