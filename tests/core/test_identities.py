@@ -11,7 +11,7 @@ import pinocchio as pin
 import pytest
 
 from core_cases import along, NO_FREEZE, rel_err, robot, states, ticks
-from ffm_dynamics.core import DynamicsCore, load_robot
+from ffm_dynamics.core import DynamicsCore
 
 # Round-off tolerance for quantities computed by a few products of O(1)-conditioned
 # 13 x 13 matrices: ~100 ulps of the entries' magnitude.
@@ -69,6 +69,29 @@ def test_nu_e_decomposition(case):
         j_nue = pin.computeFrameJacobian(model, data, q, desc.ee_frame_id, pin.LOCAL)[:, 6:]
         j_oplus = j_nue - np.vstack((r_eb, np.zeros((3, 3)))) @ tick.jbar_v
         assert rel_err(tick.j_oplus, j_oplus) < ROUND_OFF
+
+
+def test_ee_pose_relative_to_com_is_pinocchio_placement_minus_com(case):
+    desc = robot(*case)
+    for q, v, tick, model, data in _each(*case):
+        o_e = data.oMf[desc.ee_frame_id]
+        assert rel_err(tick.ee_position_com, o_e.translation - data.com[0]) < ROUND_OFF
+        assert rel_err(tick.ee_rotation, o_e.rotation) < ROUND_OFF
+
+
+def test_linear_nu_e_oplus_is_ee_velocity_relative_to_com_in_ee_axes(case):
+    # Central difference of p_e - p_c along v through pin.integrate: error O(h^2) ~ 1e-10
+    # relative for h = 1e-5 against round-off ~1e-16 / h ~ 1e-11; 1e-7 leaves margin for
+    # curvature at the random states.
+    h = 1e-5
+    desc = robot(*case)
+    for q, v, tick, model, data in _each(*case):
+        ends = []
+        for sign in (1.0, -1.0):
+            _, moved = _pin_state(*case, pin.integrate(model, q, sign * h * v), v)
+            ends.append(moved.oMf[desc.ee_frame_id].translation - moved.com[0])
+        rate = (ends[0] - ends[1]) / (2.0 * h)
+        assert rel_err(tick.nu_e_oplus[:3], tick.ee_rotation.T @ rate) < 1e-7
 
 
 def test_gamma_maps_v_to_v_c_w_b_nu_e_oplus(case):
@@ -241,23 +264,3 @@ def test_c_hat_reproduces_rnea_in_reduced_coordinates(case):
         mass = pin.crba(model, data, q)
         expected = inv.T @ (c_v - mass @ inv @ (tick.gamma_ext_dot @ v))
         assert rel_err(tick.c_hat @ (tick.gamma_ext @ v), expected) < 1e-9
-
-
-@pytest.mark.parametrize("name", ["panda", "xarm7", "ur5"])
-def test_ee_pose_fields_are_pinocchio_forward_kinematics(name):
-    """ee_position_com = p_e - p_c (world axes) and ee_rotation = R_we, from Pinocchio's own
-    frame placement and centre of mass; the same float64 products: 1e-12 [m, -]."""
-    robot = load_robot(name)
-    core = DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.01)
-    rng = np.random.default_rng(11)
-    model = robot.model
-    for _ in range(5):
-        q = pin.randomConfiguration(model, -np.ones(model.nq), np.ones(model.nq))
-        tick = core.step(q, rng.standard_normal(model.nv))
-        data = model.createData()
-        pin.framesForwardKinematics(model, data, q)
-        p_c = pin.centerOfMass(model, data, q)
-        np.testing.assert_allclose(tick.ee_position_com,
-                                   data.oMf[robot.ee_frame_id].translation - p_c, atol=1e-12)
-        np.testing.assert_allclose(tick.ee_rotation, data.oMf[robot.ee_frame_id].rotation,
-                                   atol=1e-12)

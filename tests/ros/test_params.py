@@ -13,6 +13,7 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
+from ffm_dynamics.controller_node import CONTROLLER_NODE_PARAMETERS
 from ffm_dynamics.params import (DYNAMICS_NODE_PARAMETERS, ROBOT_DEFAULT, ParameterError,
                                  check, check_changes, markdown, robot_from_values,
                                  values_from_file)
@@ -21,7 +22,8 @@ from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "ffm_dynamics.yaml"
 README = ROOT / "README.md"
-TABLES = {"dynamics_node": DYNAMICS_NODE_PARAMETERS, "sim_node": SIM_NODE_PARAMETERS}
+TABLES = {"dynamics_node": DYNAMICS_NODE_PARAMETERS, "sim_node": SIM_NODE_PARAMETERS,
+          "coordinated_controller": CONTROLLER_NODE_PARAMETERS}
 ROWS = {spec.name: spec for spec in DYNAMICS_NODE_PARAMETERS}
 
 
@@ -75,6 +77,32 @@ def test_a_refused_value_names_its_parameter_and_what_is_allowed(name, value, al
         check(ROWS[name], value)
     assert info.value.name == name and allowed in info.value.reason
     assert str(info.value).startswith(f"parameter '{name}': ")
+
+
+ARRAY_REFUSALS = [
+    ("sim_node", "base_orientation", (0.0, 0.0, 0.0, 0.0), "non-zero quaternion"),
+    ("sim_node", "base_orientation", (0.0, 0.0, 1.0), "non-zero quaternion"),
+    ("sim_node", "com_velocity", (0.0, math.inf, 0.0), "3 finite numbers"),
+    ("coordinated_controller", "base_attitude_target", (0.0, 0.0, 0.0, 0.0), "[nan] to hold"),
+    ("coordinated_controller", "ee_position_target", (1.0, 2.0), "[nan] to hold"),
+    ("coordinated_controller", "ee_orientation_target", (math.nan, 0.0, 0.0, 1.0),
+     "[nan] to hold"),
+]
+
+
+@pytest.mark.parametrize("node, name, value, allowed", ARRAY_REFUSALS,
+                         ids=[f"{r[1]}={r[2]!r}" for r in ARRAY_REFUSALS])
+def test_the_sim_and_controller_array_rules_name_what_is_allowed(node, name, value, allowed):
+    row = next(spec for spec in TABLES[node] if spec.name == name)
+    with pytest.raises(ParameterError) as info:
+        check(row, value)
+    assert info.value.name == name and allowed in info.value.reason
+
+
+def test_the_config_file_s_controller_section_is_allowed():
+    values = values_from_file(CONFIG, "coordinated_controller", CONTROLLER_NODE_PARAMETERS)
+    given = yaml.safe_load(CONFIG.read_text())["coordinated_controller"]["ros__parameters"]
+    assert all(values[name] == value for name, value in given.items())
 
 
 def test_run_time_changes_get_the_start_up_verdict():

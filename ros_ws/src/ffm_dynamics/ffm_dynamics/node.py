@@ -207,7 +207,8 @@ class DynamicsNode(Node):
         # The largest message (about 8 kB): filled and serialised only for a listener.
         if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
             reduced.header.frame_id = served.world_frame
-            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp))
+            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp,
+                                                            served.q_base, served.v_base))
         self._last_served = served
         self.health.published()
 

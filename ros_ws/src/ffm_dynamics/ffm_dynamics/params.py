@@ -411,10 +411,12 @@ def dynamics_core(values: dict, urdf: str = '', thresholds: Optional[dict] = Non
 
 
 def _readme_tables() -> str:
+    from .controller_node import CONTROLLER_NODE_PARAMETERS
     from .sim_node import SIM_NODE_PARAMETERS
     return (f'<!-- params:dynamics_node -->\n{markdown(DYNAMICS_NODE_PARAMETERS)}'
             f'<!-- /params -->\n\n<!-- params:sim_node -->\n{markdown(SIM_NODE_PARAMETERS)}'
-            '<!-- /params -->\n')
+            '<!-- /params -->\n\n<!-- params:coordinated_controller -->\n'
+            f'{markdown(CONTROLLER_NODE_PARAMETERS)}<!-- /params -->\n')
 
 
 def main(argv=None):
@@ -422,7 +424,7 @@ def main(argv=None):
     parser = argparse.ArgumentParser(prog='python -m ffm_dynamics.params',
                                      description=main.__doc__)
     parser.add_argument('--markdown', action='store_true', required=True,
-                        help="print both nodes' tables between the README's markers")
+                        help="print the nodes' tables between the README's markers")
     parser.parse_args(argv)
     print(_readme_tables(), end='')
 

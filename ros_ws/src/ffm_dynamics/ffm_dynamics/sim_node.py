@@ -19,8 +19,14 @@ simulated time, which follows the wall clock when ``real_time`` is true and runs
 otherwise (then use ``/clock`` and ``use_sim_time`` on the consumers). The simulation takes
 ``round(1 / (publish_rate * timestep))`` physics steps between publishes. With ``duration``
 > 0 the node exits 0 after that much simulated time.
+
+With ``control_mode`` ``torque`` there is no scripted motion: the robot starts at ``home``
+with the base at ``base_orientation`` and zero momentum, and only the torques commanded on
+``joint_commands`` and ``base_command`` move it, held until replaced and zero after
+``command_timeout`` (:mod:`ffm_dynamics.sim_torque`; ``/diagnostics`` WARN meanwhile).
 """
 
+import math
 import sys
 import threading
 import time
@@ -45,10 +51,26 @@ from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
 from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
                              DEFAULT_SIGMA_TURN, plan_pass)
+from .sim_torque import TorqueInputs
+
+CONTROL_MODES = ('trajectory', 'torque')
 
 #: Behind the schedule by more than this [s] (a stalled machine), real time is re-anchored
 #: instead of catching up in a burst.
 MAX_LAG = 0.1
+
+
+# Rules of the array parameters that a type cannot say.
+def _quaternion(value):
+    norm = math.sqrt(sum(x * x for x in value)) if len(value) == 4 else 0.0
+    if math.isfinite(norm) and norm > 0.0:
+        return None
+    return 'a non-zero quaternion x y z w (4 finite numbers)'
+
+
+def _finite3(value):
+    return None if len(value) == 3 and all(map(math.isfinite, value)) else '3 finite numbers'
+
 
 #: The simulator's own parameters (all read-only); see :mod:`ffm_dynamics.params`.
 SIM_PARAMETERS = (
@@ -74,6 +96,19 @@ SIM_PARAMETERS = (
           'duration of one pass home -> near-singular -> home [s]', range=(0.1, 1.0e6)),
     Param('kp', Type.DOUBLE, DEFAULT_KP, 'tracker position gain [1/s^2]', range=(0.0, 1.0e6)),
     Param('kd', Type.DOUBLE, DEFAULT_KD, 'tracker velocity gain [1/s]', range=(0.0, 1.0e4)),
+    Param('control_mode', Type.STRING, 'trajectory', 'trajectory: the scripted pass; torque: '
+          'only the torques commanded on joint_commands and base_command move the robot',
+          choices=CONTROL_MODES),
+    Param('command_timeout', Type.DOUBLE, 0.05, 'torque mode: a command older than this falls '
+          'to zero [s of simulated time]', range=(1e-4, 1.0e3)),
+    Param('lockstep', Type.BOOL, False, 'torque mode, real_time false: after each publish wait '
+          'for the commands computed from it before stepping on'),
+    Param('base_orientation', Type.DOUBLE_ARRAY, (0.0, 0.0, 0.0, 1.0),
+          'initial base orientation R_wb, quaternion x y z w (normalised); the robot starts at '
+          'home with zero angular momentum', rule=_quaternion),
+    Param('com_velocity', Type.DOUBLE_ARRAY, (0.0, 0.0, 0.0), 'initial velocity of the system '
+          'CoM, world frame [m/s] (3): its linear momentum, constant under the internal and '
+          'base torques', rule=_finite3),
 )
 #: Everything sim_node declares, in order.
 SIM_NODE_PARAMETERS = ROBOT_PARAMETERS + SIM_PARAMETERS
@@ -93,6 +128,7 @@ class SimNode(Node):
         self.robot = robot_from_values(p)
         home, target = (None if is_unset_array(p[name]) else p[name]
                         for name in ('home', 'target'))
+        torque_mode = p['control_mode'] == 'torque'
         try:
             motion = plan_pass(self.robot, home=home, target=target,
                                sigma_turn=p['sigma_turn'], period=p['period'],
@@ -104,8 +140,11 @@ class SimNode(Node):
                                  f'no pass to plan: {exc}') from exc
         self.motion = motion
         self.sim = Simulator(self.robot, timestep=p['timestep'], integrator=p['integrator'],
-                             tracker=ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
-        self.sim.reset(motion.home)
+                             tracker=None if torque_mode else
+                             ComputedTorqueTracker(motion, kp=p['kp'], kd=p['kd']))
+        quaternion = np.asarray(p['base_orientation'])
+        self.sim.reset(motion.home, base_quaternion_xyzw=quaternion / np.linalg.norm(quaternion),
+                       com_velocity=np.asarray(p['com_velocity']))
         self.steps_per_publish = max(1, round(1.0 / (p['publish_rate'] * self.sim.timestep)))
         self.period = self.steps_per_publish * self.sim.timestep
         self.real_time = p['real_time']
@@ -120,6 +159,11 @@ class SimNode(Node):
         self.start_ns = self.get_clock().now().nanoseconds
         self.published = 0
         self.step_failures = 0
+        self.torque = None
+        if torque_mode:
+            self.torque = TorqueInputs(self, self.sim.joint_names, p['command_timeout'],
+                                       p['lockstep'] and not self.real_time)
+            self.create_timer(1.0, self.torque.publish_diagnostics)
         self.get_logger().info(
             f'simulating {self.robot.source} ({self.robot.n} joints, base '
             f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '
@@ -130,12 +174,17 @@ class SimNode(Node):
     def publish(self):
         """Publish the current state on joint_states, base_state (and /clock)."""
         q, v = self.sim.state()
-        stamp = stamp_from_ns(self.start_ns + round(self.sim.time * 1e9))
+        stamp_ns = self.start_ns + round(self.sim.time * 1e9)
+        stamp = stamp_from_ns(stamp_ns)
+        if self.torque is not None:
+            self.torque.published(stamp_ns)
         n = self.sim.n
-        self.joint_pub.publish(joint_state_msg(
-            self.sim.joint_names, q[7:7 + n], v[6:6 + n], self.sim.effort, stamp))
+        # Base state first: a dynamics node pairs each joint state with the latest base state
+        # not after it, so the one of the same stamp must be there when the joint state is.
         self.base_pub.publish(odometry_msg(
             q[0:3], q[3:7], v[0:3], v[3:6], stamp, self.world_frame, self.sim.base_frame))
+        self.joint_pub.publish(joint_state_msg(
+            self.sim.joint_names, q[7:7 + n], v[6:6 + n], self.sim.effort, stamp))
         if self.clock_pub is not None:
             self.clock_pub.publish(Clock(clock=stamp))
         self.published += 1
@@ -150,6 +199,9 @@ class SimNode(Node):
             if self.duration > 0.0 and self.sim.time >= self.duration - 0.5 * self.period:
                 return
             try:
+                if self.torque is not None:
+                    applied = self.torque.command(self.start_ns + round(self.sim.time * 1e9))
+                    self.sim.apply(applied.joint_torques, applied.base_torque)
                 self.sim.step(self.steps_per_publish)
                 self.publish()
             except Exception as exc:  # noqa: BLE001 - nothing at run time ends the node

@@ -143,7 +143,8 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
                 if outcome.reduced_dynamics:
                     outputs[2].header.frame_id = outcome.world_frame
                     writer.write(conns['reduced_dynamics'], log_ns, serialize_message(
-                        fill_reduced_dynamics(outputs[2], tick, stamp)))
+                        fill_reduced_dynamics(outputs[2], tick, stamp, outcome.q_base,
+                                              outcome.v_base)))
         except BaseException:
             if writer is not None:
                 writer.abort()
