@@ -15,11 +15,14 @@ PYTEST_ARGS ?=
 DEMO_SECONDS ?= 20
 DEMO_OUTPUT ?= demo_output
 DEMO_PARAMS ?=
+DEMO_CONTROL_ARGS ?=
 
-.PHONY: help setup build test demo bench clean
+.PHONY: help setup build test demo demo-control bench clean
 
 help:
 	@echo "make demo   simulator + dynamics node, live view, plots in demo_output/"
+	@echo "make demo-control  simulator (torque mode) + dynamics node + coordinated controller:"
+	@echo "                   EE circle with PD alone, then with feed-forward; plots in demo_output/"
 	@echo "make test   the whole test suite"
 	@echo "make bench  core and node benchmarks (ratios against a floor measured in the same run)"
 	@echo "make clean  remove .venv and the colcon build"
@@ -46,13 +49,18 @@ demo: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
 
-# Every bench always runs (the node's figures also when the core misses its ratio); the
-# status is the core's ratio target (bench_core.py) and the in-process cost per joint state
-# (bench_pipeline.py).
+demo-control: $(BUILD_STAMP)
+	$(ENV) python -m ffm_dynamics.control_demo --output $(DEMO_OUTPUT) \
+		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(DEMO_CONTROL_ARGS)
+
+# All benches always run (the node's and the control loop's figures also when the core misses
+# its ratio); the status is the core's ratio target (bench_core.py) and the in-process cost
+# per joint state (bench_pipeline.py).
 bench: $(BUILD_STAMP)
 	$(ENV) { python bench/bench_core.py && core=0 || core=$$?; \
 		python bench/bench_pipeline.py && pipeline=0 || pipeline=$$?; \
-		python bench/bench_node.py; exit $$(( core || pipeline )); }
+		python bench/bench_node.py; python bench/bench_control.py; \
+		exit $$(( core || pipeline )); }
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log

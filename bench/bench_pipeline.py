@@ -107,12 +107,14 @@ def measure(robot, params, core, pairs, rounds):
             tick, stamp_ns = served.tick, served.stamp_ns
             writer.conditioning(tick, stamp_ns)
             writer.self_motion(tick, stamp_ns)
-            writer.reduced_dynamics(tick, stamp_ns, served.world_frame)
+            writer.reduced_dynamics(tick, stamp_ns, served.world_frame, served.q_base,
+                                    served.v_base)
             t3 = clock()
             stamp = stamp_from_ns(stamp_ns)
             filled = (fill_conditioning(messages[0], tick, stamp),
                       fill_self_motion(messages[1], tick, stamp),
-                      fill_reduced_dynamics(messages[2], tick, stamp))
+                      fill_reduced_dynamics(messages[2], tick, stamp, served.q_base,
+                                            served.v_base))
             t4 = clock()
             for msg in filled:
                 serialize_message(msg)

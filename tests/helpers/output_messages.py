@@ -8,6 +8,7 @@ element. Generalized vectors are ordered ``[base linear (3), base angular (3), a
 """
 
 import numpy as np
+import pinocchio as pin
 from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
 from ffm_dynamics.stamps import doubles
@@ -64,11 +65,31 @@ def _fill_matrix(msg: Matrix, values: np.ndarray):
     msg.data = doubles(values)
 
 
-def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp) -> ReducedDynamics:
-    """Copy a core ``Tick``'s reduced equations of motion into ``msg``."""
+def _quaternion_xyzw(rotation: np.ndarray) -> list:
+    """Unit quaternion x y z w (w >= 0) of a rotation matrix."""
+    xyzw = pin.Quaternion(rotation).normalized().coeffs()
+    return (xyzw if xyzw[3] >= 0.0 else -xyzw).tolist()
+
+
+def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp, q_base: np.ndarray,
+                          v_base: np.ndarray) -> ReducedDynamics:
+    """Copy a core ``Tick``'s reduced equations of motion into ``msg``.
+
+    ``q_base`` (position [m], quaternion xyzw; 7) and ``v_base`` (twist in the base frame
+    [m/s, rad/s]; 6) are the base state the tick was computed with
+    (:attr:`ffm_dynamics.session.Served.q_base`, ``v_base``): they give ``base_orientation``
+    and ``w_b``.
+    """
     msg.header.stamp = stamp
     msg.mass = tick.mass
     msg.v_c.x, msg.v_c.y, msg.v_c.z = tick.v_c.tolist()
+    msg.w_b.x, msg.w_b.y, msg.w_b.z = v_base[3:6].tolist()
+    position, orientation = msg.ee_pose_com.position, msg.ee_pose_com.orientation
+    position.x, position.y, position.z = tick.ee_position_com.tolist()
+    orientation.x, orientation.y, orientation.z, orientation.w = _quaternion_xyzw(
+        tick.ee_rotation)
+    base_q = msg.base_orientation
+    base_q.x, base_q.y, base_q.z, base_q.w = q_base[3:7].tolist()
     msg.nu_e_oplus = tick.nu_e_oplus
     msg.zeta = tick.zeta
     _fill_matrix(msg.gamma, tick.gamma)

@@ -22,6 +22,8 @@ MISSING_FILE = "/nonexistent/ffm_params.yaml"
 def _command(name):
     if name == "demo":
         return [sys.executable, "-m", "ffm_dynamics.demo", "--seconds", "5"]
+    if name == "control_demo":
+        return [sys.executable, "-m", "ffm_dynamics.control_demo", "--seconds", "1"]
     return [str(Path(get_package_prefix("ffm_dynamics")) / "lib" / "ffm_dynamics" / name)]
 
 
@@ -60,8 +62,13 @@ def _cases(unknown):
                  "missing --params-file": (["--params-file", MISSING_FILE],
                                            [MISSING_FILE, "no such file"]),
                  "unknown robot": (["--params-file", unknown], ["'r2d2'", "panda"])},
+        "control_demo": {"malformed --ros-args": (MALFORMED, ["--ros-args", "--help"]),
+                         "missing --params-file": (["--params-file", MISSING_FILE],
+                                                   [MISSING_FILE, "no such file"]),
+                         "unknown robot": (["--params-file", unknown], ["'r2d2'", "panda"])},
     }
-    cases = [(name, what, *case) for name in ("dynamics_node", "sim_node")
+    cases = [(name, what, *case)
+             for name in ("dynamics_node", "sim_node", "coordinated_controller")
              for what, case in nodes.items()]
     cases += [(name, what, *case) for name, table in tools.items()
               for what, case in table.items()]

@@ -20,7 +20,7 @@ pytest.importorskip("ffm_dynamics_msgs", reason="needs the built workspace (make
 from ament_index_python.packages import get_package_prefix  # noqa: E402
 from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
 from helpers.listener import Listener  # noqa: E402
-from helpers.node_driver import dynamics_node_command  # noqa: E402
+from helpers.node_driver import CONFIG, dynamics_node_command  # noqa: E402
 from helpers.processes import Process, python_module  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
@@ -129,8 +129,9 @@ def _busy(listener, process, topic, count=50):
     assert process.popen.poll() is None, process.output
 
 
-def _start_under_load(name, load, tmp_path):
-    """``name`` started and at work while the simulator runs flat out."""
+def _start_under_load(name, load, tmp_path, helpers):
+    """``name`` started and at work while the simulator runs flat out; the processes it
+    needs to be at work appended to ``helpers``."""
     if name == "dynamics_node":
         process = Process(dynamics_node_command())
         load.subscribe("/ffm_dynamics/conditioning", Conditioning, qos_profile_sensor_data)
@@ -152,23 +153,42 @@ def _start_under_load(name, load, tmp_path):
         load.spin_until(lambda: load.node.count_subscribers("/joint_states") >= 2, 60.0,
                         "ffm-record subscribed")
         _busy(load, process, "/joint_states")
-    else:
+    elif name == "coordinated_controller":
+        # Fed by a dynamics node on the simulator's states; its commands go to no one.
+        helpers.append(Process(dynamics_node_command()))
+        process = Process([_script("coordinated_controller"), "--ros-args", "--params-file",
+                           CONFIG])
+        load.subscribe("/joint_commands", JointState, qos_profile_sensor_data)
+        _busy(load, process, "/joint_commands")
+    elif name == "demo":
         process = Process(python_module("ffm_dynamics.demo", "--seconds", "120", "--output",
                                         tmp_path / "plots"))
-        deadline = time.monotonic() + 60.0
-        while "sigma_G" not in process.output:
-            assert time.monotonic() < deadline and process.popen.poll() is None, \
-                process.output
-            time.sleep(0.1)
+        _wait_for_output(process, "sigma_G")
+    else:
+        # A closed loop of its own: on another domain, so that the simulator of the load
+        # feeds none of its nodes (the machine's load is the same).
+        domain = int(os.environ["ROS_DOMAIN_ID"]) % 200 + 1
+        process = Process(python_module("ffm_dynamics.control_demo", "--seconds", "120",
+                                        "--output", tmp_path / "plots"),
+                          env={"ROS_DOMAIN_ID": str(domain)})
+        _wait_for_output(process, "EE error")
     return process
 
 
+def _wait_for_output(process, text):
+    deadline = time.monotonic() + 60.0
+    while text not in process.output:
+        assert time.monotonic() < deadline and process.popen.poll() is None, process.output
+        time.sleep(0.1)
+
+
 @pytest.mark.parametrize("signals", REPEATS.values(), ids=REPEATS.keys())
-@pytest.mark.parametrize("name", ["dynamics_node", "sim_node", "ffm-replay", "ffm-record",
-                                  "demo"])
+@pytest.mark.parametrize("name", ["dynamics_node", "sim_node", "coordinated_controller",
+                                  "ffm-replay", "ffm-record", "demo", "control_demo"])
 def test_a_repeated_stop_signal_under_load_ends_each_program_with_status_0(
         load, tmp_path, name, signals):
-    process = _start_under_load(name, load, tmp_path)
+    helpers = []
+    process = _start_under_load(name, load, tmp_path, helpers)
     try:
         os.kill(process.popen.pid, signals[0])
         time.sleep(REPEAT_GAP)
@@ -178,5 +198,7 @@ def test_a_repeated_stop_signal_under_load_ends_each_program_with_status_0(
         print(f"{name} ended {time.monotonic() - begin:.2f} s after the second signal")
     finally:
         process.stop()
+        for helper in helpers:
+            helper.stop()
     assert code == 0, f"{name} exited {code}:\n{process.output}"
     assert "Traceback" not in process.output, process.output

@@ -38,8 +38,9 @@ ROBOTS = {'n7': 'panda', 'n6': 'ur5'}
 
 
 def _tier_ticks(name):
-    """One tick in each tier of a core of robot ``name``: thresholds set around the state's
-    sigma_g put it in the tier wanted (frozen after an exact tick, with something to freeze)."""
+    """One tick in each tier of a core of robot ``name``, and the base state (q_base, v_base)
+    of their state: thresholds set around the state's sigma_g put it in the tier wanted
+    (frozen after an exact tick, with something to freeze)."""
     robot = load_robot(name)
     rng = np.random.default_rng(3)
     q = pin.randomConfiguration(robot.model)
@@ -54,25 +55,25 @@ def _tier_ticks(name):
         tick = core.step(q, v)
         assert tick.tier == tier
         ticks[tier] = tick
-    return robot, ticks
+    return robot, ticks, (q[:7], v[:6])
 
 
 CASES = {key: _tier_ticks(name) for key, name in ROBOTS.items()}
 
 
-def _filled(robot, tick, stamp_ns, base_frame, world_frame):
-    """The reference: the three rclpy messages filled from ``tick``."""
+def _filled(robot, tick, stamp_ns, base_frame, world_frame, base):
+    """The reference: the three rclpy messages filled from ``tick`` and ``base``."""
     conditioning, self_motion, reduced = new_outputs(robot.joint_names, base_frame, world_frame)
     stamp = stamp_from_ns(stamp_ns)
     return {'conditioning': fill_conditioning(conditioning, tick, stamp),
             'self_motion': fill_self_motion(self_motion, tick, stamp),
-            'reduced_dynamics': fill_reduced_dynamics(reduced, tick, stamp)}
+            'reduced_dynamics': fill_reduced_dynamics(reduced, tick, stamp, *base)}
 
 
-def _written(writer, tick, stamp_ns, world_frame):
+def _written(writer, tick, stamp_ns, world_frame, base):
     return {'conditioning': writer.conditioning(tick, stamp_ns),
             'self_motion': writer.self_motion(tick, stamp_ns),
-            'reduced_dynamics': writer.reduced_dynamics(tick, stamp_ns, world_frame)}
+            'reduced_dynamics': writer.reduced_dynamics(tick, stamp_ns, world_frame, *base)}
 
 
 def _assert_fields_equal(ref, other, path):
@@ -97,14 +98,14 @@ def _assert_fields_equal(ref, other, path):
 @pytest.mark.parametrize('tier', list(Tier), ids=lambda t: t.name.lower())
 @pytest.mark.parametrize('key', ROBOTS)
 def test_written_bytes_decode_to_the_filled_messages(key, tier, byte_order):
-    robot, ticks = CASES[key]
+    robot, ticks, base = CASES[key]
     tick = ticks[tier]
     store = typestore()
     for k, (stamp_ns, base_frame) in enumerate(zip(STAMPS_NS, FRAMES)):
         world_frame = FRAMES[-1 - k]
         writer = OutputWriter(robot.joint_names, base_frame, byte_order=byte_order)
-        written = _written(writer, tick, stamp_ns, world_frame)
-        filled = _filled(robot, tick, stamp_ns, base_frame, world_frame)
+        written = _written(writer, tick, stamp_ns, world_frame, base)
+        filled = _filled(robot, tick, stamp_ns, base_frame, world_frame, base)
         for name in OUTPUTS:
             raw, ref = written[name], filled[name]
             typename = f'ffm_dynamics_msgs/msg/{TYPES[name].__name__}'
@@ -120,7 +121,7 @@ def test_written_bytes_decode_to_the_filled_messages(key, tier, byte_order):
 
 def test_n6_self_motion_arrays_are_empty_sequences():
     """n = 6: n_hat, k_hat and z_a are written as sequences of length 0, with no padding."""
-    robot, ticks = CASES['n6']
+    robot, ticks, _ = CASES['n6']
     writer = OutputWriter(robot.joint_names, 'base')
     msg = deserialize_message(writer.self_motion(ticks[Tier.EXACT], 5), SelfMotion)
     assert len(msg.n_hat) == len(msg.k_hat) == len(msg.z_a) == 0
@@ -131,21 +132,23 @@ def test_n6_self_motion_arrays_are_empty_sequences():
 def test_each_call_returns_its_own_bytes_and_the_world_frame_may_change():
     """The writer reuses one buffer per output: bytes returned earlier must not change, and a
     new world frame (a base state naming one) re-lays ``reduced_dynamics`` out."""
-    robot, ticks = CASES['n7']
+    robot, ticks, (q_base, v_base) = CASES['n7']
     writer = OutputWriter(robot.joint_names, 'base')
     frames = ['world', 'map', 'world', '']
+    # A base state of its own per call: the writer keeps none of them.
+    bases = [(q_base + ns, v_base * (ns + 1)) for ns in range(len(frames))]
     sequence = [(tier, ns, frame) for ns, frame in enumerate(frames) for tier in Tier]
-    written = [(tier, ns, frame, _written(writer, ticks[tier], ns, frame))
+    written = [(tier, ns, frame, _written(writer, ticks[tier], ns, frame, bases[ns]))
                for tier, ns, frame in sequence]
     for tier, ns, frame, raw in written:
-        filled = _filled(robot, ticks[tier], ns, 'base', frame)
+        filled = _filled(robot, ticks[tier], ns, 'base', frame, bases[ns])
         for name in OUTPUTS:
             _assert_fields_equal(filled[name], deserialize_message(raw[name], TYPES[name]),
                                  f'{tier.name} {ns} {name}')
 
 
 def test_default_byte_order_is_the_hosts_and_others_are_refused():
-    robot, ticks = CASES['n7']
+    robot, ticks, _ = CASES['n7']
     raw = OutputWriter(robot.joint_names, 'base').conditioning(ticks[Tier.EXACT], 0)
     assert raw[:2] == {'little': b'\x00\x01', 'big': b'\x00\x00'}[sys.byteorder]
     with pytest.raises(ValueError, match="byte_order 'native' is not 'little' or 'big'"):

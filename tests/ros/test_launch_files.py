@@ -14,6 +14,7 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
+from ffm_dynamics.controller_node import CONTROLLER_NODE_PARAMETERS
 from ffm_dynamics.params import DYNAMICS_NODE_PARAMETERS
 from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
 
@@ -23,6 +24,8 @@ LAUNCH_FILES = sorted(SOURCE.glob("*.launch.py"))
 DECLARED = {
     "dynamics_node": {spec.name for spec in DYNAMICS_NODE_PARAMETERS} | {"use_sim_time"},
     "sim_node": {spec.name for spec in SIM_NODE_PARAMETERS} | {"use_sim_time"},
+    "coordinated_controller": {spec.name for spec in CONTROLLER_NODE_PARAMETERS}
+    | {"use_sim_time"},
 }
 # The arguments a user of each launch file has, beyond those the node needs.
 ARGUMENTS = {
@@ -30,6 +33,8 @@ ARGUMENTS = {
                                "base_state_topic", "use_sim_time"},
     "sim_demo.launch.py": {"params_file", "robot", "joint_states_topic", "base_state_topic",
                            "use_sim_time"},
+    "control_demo.launch.py": {"params_file", "robot", "circle_radius", "circle_period",
+                               "feed_forward", "use_sim_time"},
 }
 # The nodes' relative input (dynamics_node) or output (sim_node) topics.
 TOPICS = {"joint_states": "joint_states_topic", "base_state": "base_state_topic"}
@@ -119,13 +124,17 @@ def test_every_argument_is_described_and_the_expected_ones_are_there(path):
 def test_each_node_has_its_topics_remapped_by_the_launch_arguments(path):
     tree = ast.parse(path.read_text())
     for call in _calls(tree, "Node"):
+        if "joint_states_topic" not in ARGUMENTS[path.name]:
+            # A closed loop of its own (control_demo): its topics keep their names.
+            assert "remappings" not in _keywords(call)
+            continue
         remappings = _resolved(tree, _keywords(call)["remappings"])
         pairs = {ast.literal_eval(pair.elts[0]): _configuration(_resolved(tree, pair.elts[1]))
                  for pair in remappings.elts}
         assert pairs == TOPICS, (ast.literal_eval(_keywords(call)["executable"]), pairs)
 
 
-def test_use_sim_time_reaches_the_node_and_in_the_demo_the_simulators_clock():
+def test_use_sim_time_reaches_the_nodes_and_in_the_demos_the_simulators_clock():
     for path in LAUNCH_FILES:
         tree = ast.parse(path.read_text())
         for call in _calls(tree, "Node"):
@@ -134,7 +143,7 @@ def test_use_sim_time_reaches_the_node_and_in_the_demo_the_simulators_clock():
             values = {ast.literal_eval(k): _configuration(_resolved(tree, v))
                       for d in ast.walk(params) if isinstance(d, ast.Dict)
                       for k, v in zip(d.keys, d.values)}
-            key = "use_sim_time" if executable == "dynamics_node" else "publish_clock"
+            key = "publish_clock" if executable == "sim_node" else "use_sim_time"
             assert values[key] == "use_sim_time", (path.name, executable, values)
 
 

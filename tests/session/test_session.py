@@ -51,6 +51,20 @@ def test_a_served_tick_is_the_core_s_tick_of_the_pair_stamped_with_the_joint_sta
     assert session.health.ticks == 1
 
 
+def test_a_served_tick_carries_the_base_state_it_was_paired_with(core, robot):
+    """Base states at 10, 20, 30 ms (at x = 0.1, 0.2, 0.3 m, moving at 0.1, 0.2, 0.3 m/s):
+    the joint state of 15 ms ticks with the 10 ms one, whose q and v base parts the outcome
+    carries (exactly: they are the float64 values accepted)."""
+    session = _session(core, robot)
+    for k in (1, 2, 3):
+        q, v = state(robot, base_x=0.1 * k, base_vx=0.1 * k)
+        session.base_state(base_input(q, v, T0 + 10 * k * MS))
+    q, v = state(robot, base_x=0.1, base_vx=0.1)
+    served = session.joint_state(joint_input(robot, q, v, T0 + 15 * MS))
+    np.testing.assert_array_equal(served.q_base, q[0:7])
+    np.testing.assert_array_equal(served.v_base, v[0:6])
+
+
 def test_cdr_bytes_give_the_same_outcome_as_decoded_inputs(core, robot):
     q, v = state(robot)
     by_bytes, decoded = _session(core, robot), _session(

@@ -39,3 +39,22 @@
     # /dev/cpu_dma_latency; needs root, else a warning): 0 keeps idle CPUs polling, which
     # halves the node's latency tail on a VM and draws more power. -1 = no request.
     cpu_dma_latency: -1
+
+# The coordinated controller (ros2 run ffm_dynamics coordinated_controller): base attitude
+# and EE pose relative to the system CoM, on the dynamics node's outputs; the robot above
+# (only its effort limits are used). The targets, the circle and feed_forward are left to
+# the command line or the launch file (control_demo.launch.py), which a section named for
+# the node here would override: feed_forward (true), base_attitude_target,
+# ee_position_target, ee_orientation_target ([nan]: hold the first tick's), circle_radius
+# [m] (0: none), circle_period [s] (4), circle_start [s] (0).
+coordinated_controller:
+  ros__parameters:
+    k_base: 100.0             # [N m/rad] base attitude stiffness
+    d_base: 100.0             # [N m s/rad] base angular damping
+    k_position: 400.0         # [N/m] EE position stiffness
+    d_position: 60.0          # [N s/m] EE linear damping
+    k_orientation: 10.0       # [N m/rad] EE orientation stiffness
+    d_orientation: 2.0        # [N m s/rad] EE angular damping
+    d_zeta: 1.0               # [mu_k units per s] self-motion damping
+    base_torque_limit: 50.0   # [N m] per axis (reaction wheels); joints: the URDF's limits
+    diagnostics_period: 1.0   # [s]

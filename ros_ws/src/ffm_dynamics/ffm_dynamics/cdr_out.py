@@ -21,6 +21,7 @@ import struct
 import sys
 
 import numpy as np
+import pinocchio as pin
 
 __all__ = ['OutputWriter']
 
@@ -159,6 +160,12 @@ _MATRICES = (('gamma', 'gamma'), ('gamma_dot', 'gamma_ext_dot'), ('m_hat', 'm_ha
              ('c_c', 'c_c'))
 
 
+def _quaternion_xyzw(rotation: np.ndarray) -> np.ndarray:
+    """Unit quaternion x y z w (w >= 0) of a rotation matrix."""
+    xyzw = pin.Quaternion(rotation).normalized().coeffs()
+    return xyzw if xyzw[3] >= 0.0 else -xyzw
+
+
 class _ReducedDynamics:
     """``ffm_dynamics_msgs/ReducedDynamics``."""
 
@@ -168,22 +175,31 @@ class _ReducedDynamics:
         self.stamp = layout.header(frame_id)
         self.mass = layout.scalars('d')
         layout.doubles((3,))  # v_c (geometry_msgs/Vector3)
+        layout.doubles((3,))  # w_b (geometry_msgs/Vector3)
+        layout.doubles((3,))  # ee_pose_com.position (geometry_msgs/Point)
+        layout.doubles((4,))  # ee_pose_com.orientation (geometry_msgs/Quaternion, x y z w)
+        layout.doubles((4,))  # base_orientation (x y z w)
         layout.doubles((6,))  # nu_e_oplus
         self.zeta = layout.scalars('d')
         for _, name in _MATRICES:
             layout.matrix(getattr(tick, name).shape)
         self.residual = layout.scalars('d')
         self.buf = layout.buf
-        self.v_c, self.nu_e_oplus, *self.matrices = layout.views()
+        (self.v_c, self.w_b, self.ee_position, self.ee_orientation, self.base_orientation,
+         self.nu_e_oplus, *self.matrices) = layout.views()
         self.sources = tuple(name for _, name in _MATRICES)
 
-    def write(self, tick, sec: int, nanosec: int) -> bytes:
+    def write(self, tick, sec: int, nanosec: int, q_base, v_base) -> bytes:
         buf = self.buf
         pack, offset = self.stamp
         pack(buf, offset, sec, nanosec)
         pack, offset = self.mass
         pack(buf, offset, tick.mass)
         self.v_c[...] = tick.v_c
+        self.w_b[...] = v_base[3:6]
+        self.ee_position[...] = tick.ee_position_com
+        self.ee_orientation[...] = _quaternion_xyzw(tick.ee_rotation)
+        self.base_orientation[...] = q_base[3:7]
         self.nu_e_oplus[...] = tick.nu_e_oplus
         pack, offset = self.zeta
         pack(buf, offset, tick.zeta)
@@ -226,8 +242,15 @@ class OutputWriter:
                                             self.byte_order)
         return self._self_motion.write(tick, *divmod(stamp_ns, _NS))
 
-    def reduced_dynamics(self, tick, stamp_ns: int, world_frame: str) -> bytes:
-        """``ReducedDynamics`` of ``tick``, stamped ``stamp_ns`` [ns], in ``world_frame``."""
+    def reduced_dynamics(self, tick, stamp_ns: int, world_frame: str, q_base: np.ndarray,
+                         v_base: np.ndarray) -> bytes:
+        """``ReducedDynamics`` of ``tick``, stamped ``stamp_ns`` [ns], in ``world_frame``.
+
+        ``q_base`` (position [m], quaternion xyzw; 7) and ``v_base`` (twist in the base frame
+        [m/s, rad/s]; 6) are the base state the tick was computed with
+        (:attr:`ffm_dynamics.session.Served.q_base`, ``v_base``): they give
+        ``base_orientation`` and ``w_b``.
+        """
         if self._reduced is None or self._reduced.frame_id != world_frame:
             self._reduced = _ReducedDynamics(tick, world_frame, self.byte_order)
-        return self._reduced.write(tick, *divmod(stamp_ns, _NS))
+        return self._reduced.write(tick, *divmod(stamp_ns, _NS), q_base, v_base)

@@ -206,8 +206,8 @@ class DynamicsNode(Node):
         self._pub_self_motion.publish(outputs.self_motion(tick, stamp_ns))
         # The largest message (about 7 kB): written only for a listener.
         if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
-            self._pub_reduced.publish(
-                outputs.reduced_dynamics(tick, stamp_ns, served.world_frame))
+            self._pub_reduced.publish(outputs.reduced_dynamics(
+                tick, stamp_ns, served.world_frame, served.q_base, served.v_base))
         self._last_served = served
         self.health.published()
 

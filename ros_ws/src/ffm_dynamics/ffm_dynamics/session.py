@@ -21,6 +21,8 @@ not converge, say): the session then serves the next input as usual.
 from dataclasses import dataclass
 from typing import Optional, Union
 
+import numpy as np
+
 from .cdr import base_state_from_cdr, joint_state_from_cdr
 from .core import InvalidStateError, Tick
 from .health import Health
@@ -44,6 +46,10 @@ class Served:
     """``header.frame_id`` of ``reduced_dynamics``: the frame of ``v_c``."""
     reduced_dynamics: bool
     """Whether ``reduced_dynamics`` is due on this tick (every ``decimation``-th)."""
+    q_base: np.ndarray
+    """(7,) the base part of the ``q`` the tick used: position [m], quaternion xyzw (world)."""
+    v_base: np.ndarray
+    """(6,) the base part of the ``v`` the tick used: twist in the base frame [m/s, rad/s]."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -163,4 +169,5 @@ class Session:
         due = self._decimation_count >= self.decimation
         if due:
             self._decimation_count = 0
-        return Served(tick, joints.stamp_ns, self.world_frame, due)
+        q_base, v_base = self.pairing.tick_base
+        return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base)

@@ -138,7 +138,7 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
                 writer.write(conns['self_motion'], log_ns, outputs.self_motion(tick, stamp_ns))
                 if outcome.reduced_dynamics:
                     writer.write(conns['reduced_dynamics'], log_ns, outputs.reduced_dynamics(
-                        tick, stamp_ns, outcome.world_frame))
+                        tick, stamp_ns, outcome.world_frame, outcome.q_base, outcome.v_base))
         except BaseException:
             if writer is not None:
                 writer.abort()
