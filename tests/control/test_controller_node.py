@@ -10,10 +10,11 @@ import pytest
 
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
 
+from ffm_dynamics_msgs.msg import ReducedDynamics, SelfMotion  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
+
+from ffm_dynamics.cdr_out import OutputWriter  # noqa: E402
 from ffm_dynamics.controller_node import reduced_state  # noqa: E402
-from ffm_dynamics.outputs import (fill_reduced_dynamics, fill_self_motion,  # noqa: E402
-                                  new_outputs)
-from ffm_dynamics.stamps import stamp_from_ns  # noqa: E402
 from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS  # noqa: E402
 
 
@@ -32,7 +33,8 @@ def test_a_bad_parameter_is_one_line_and_exit_2(param, named):
 
 
 def test_the_law_reads_from_the_messages_what_it_reads_from_the_tick():
-    # In-process: the dynamics node's fill functions, then the controller's reading of them;
+    # In-process: the dynamics node's output bytes, decoded as the controller's subscriptions
+    # decode them, then the controller's reading of the messages;
     # float64 throughout, so equal to the tick's arrays exactly but for the quaternions
     # (rotation -> quaternion -> rotation: round-off, 1e-15).
     robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
@@ -42,10 +44,10 @@ def test_the_law_reads_from_the_messages_what_it_reads_from_the_tick():
     q = np.concatenate((rng.normal(size=3), quat / np.linalg.norm(quat), rng.normal(size=7)))
     v = rng.normal(size=13)
     tick = core.step(q, v)
-    _, self_motion, reduced = new_outputs(robot.joint_names, 'panda_link0', 'world')
-    stamp = stamp_from_ns(1)
-    fill_self_motion(self_motion, tick, stamp)
-    fill_reduced_dynamics(reduced, tick, stamp, q[0:7], v[0:6])
+    writer = OutputWriter(robot.joint_names, 'panda_link0')
+    self_motion = deserialize_message(writer.self_motion(tick, 1), SelfMotion)
+    reduced = deserialize_message(writer.reduced_dynamics(tick, 1, 'world', q[0:7], v[0:6]),
+                                  ReducedDynamics)
     state = reduced_state(reduced, self_motion)
     np.testing.assert_array_equal(state.gamma_ext, tick.gamma_ext)
     for name in ('m_breve', 'c_breve', 'c_c', 'v_c', 'nu_e_oplus', 'ee_position_com'):
