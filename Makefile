@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # ffm_dynamics: every target does its own set-up from nothing, and re-does none of it when
 # nothing changed (stamps below).
 SHELL := /bin/bash

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Environment of the ffm_dynamics workspace. Source it from bash: `source env.sh`.
 #
 # With a system ROS 2 Jazzy (/opt/ros/jazzy) it sources that, then the .venv made on top of it

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Benchmark of the core's tick (``make bench``): step() per tier against the floor.
 
 The floor is what a tick cannot avoid, measured in the same run: the Pinocchio calls (crba,
@@ -11,15 +12,15 @@ them to bench/results/core.json.
 """
 
 import json
-from pathlib import Path
 import platform
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
 
-from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS, Tier
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
 from ffm_dynamics.core.linalg import singular_values, svd_full
 from ffm_dynamics.core.reference import ReferenceCore
 from ffm_dynamics_core_cpp import CompiledTick

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Node benchmark: the dynamics node fed at 1 kHz by another process, against a relay baseline.
 
     python bench/bench_node.py [--rate 1000] [--seconds 10] [--memory-seconds 60]
@@ -47,18 +48,18 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics import stopping
 from ffm_dynamics.cdr import stamp_ns_from_cdr
-from ffm_dynamics.stamps import stamp_from_ns
-from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
 from ffm_dynamics.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.spin import spin_with_fast_inputs
+from ffm_dynamics.stamps import stamp_from_ns
+from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
 # [s] of load before the measured window. Some 1.5 s after the load's first message, Fast DDS

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # ffm_dynamics on the official ROS 2 Jazzy image (Ubuntu 24.04, Python 3.12, /opt/ros/jazzy).
 #
 # The workspace is set up and built by the same Makefile targets as everywhere else: with

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # The simulator and the dynamics node as two containers on one ROS domain, plus a one-shot
 # monitor that prints one /ffm_dynamics/conditioning message and exits.
 #

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Suite-wide set-up: every run talks DDS on a domain of its own, on this host only."""
 
 import os

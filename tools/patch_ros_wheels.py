@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Make the ROS 2 Jazzy wheels in a virtual environment usable by CMake.
 
 The wheels' exported CMake targets name include directories of the machine they were built

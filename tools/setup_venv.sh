@@ -1,4 +1,5 @@
 #!/usr/bin/env bash
+# SPDX-License-Identifier: Apache-2.0
 # Make .venv from nothing: the Python dependencies pinned in requirements.txt, and, on a machine
 # without ROS, the ROS 2 Jazzy wheels made usable by CMake. Writes nothing outside the
 # repository. Called by the Makefile; safe to run again.

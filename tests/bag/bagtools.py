@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Paths, console scripts and bag reading shared by the bag tests."""
 
 import subprocess

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Fixtures of the bag tests: the fixture bag analyzed once per session by ``ffm-analyze``."""
 
 import sys

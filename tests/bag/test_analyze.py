@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``ffm-analyze``: the node's outputs computed offline from the fixture bag."""
 
 import bisect
@@ -5,10 +6,9 @@ import difflib
 
 import numpy as np
 import yaml
+from bagtools import FIXTURE, GOLDEN, NODE_NS, OUTPUTS, read_bag, run_tool, stamp_ns
 
 from ffm_dynamics.bag.analysis import GOLDEN_COLUMNS, read_csv
-
-from bagtools import FIXTURE, GOLDEN, NODE_NS, OUTPUTS, read_bag, run_tool, stamp_ns
 
 # The golden file is this run's numbers printed in full; the core is still being tuned at
 # round-off level, so sigma_g agrees to 1e-9 relative, stamps and tiers exactly.

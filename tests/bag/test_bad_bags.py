@@ -1,12 +1,12 @@
+# SPDX-License-Identifier: Apache-2.0
 """Bad bags and bad parameters: one clear line on stderr, a non-zero exit, no traceback."""
 
 import shutil
 
 import pytest
+from bagtools import CONFIG, FIXTURE, run_tool
 from rosbags.rosbag2 import Reader, Writer
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
-
-from bagtools import CONFIG, FIXTURE, run_tool
 
 
 def _copy_topics(src, dst, topics, retype=None):

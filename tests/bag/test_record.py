@@ -1,15 +1,15 @@
+# SPDX-License-Identifier: Apache-2.0
 """``ffm-record`` hears reliable and best-effort publishers and writes a version 9 bag."""
 
 import time
 
 import yaml
+from bagtools import read_bag, script
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
 from helpers.listener import Listener
 from helpers.processes import Process
-
-from bagtools import read_bag, script
 
 RELIABLE = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
 BEST_EFFORT = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Replay the fixture into the running node over DDS; its outputs equal ``ffm-analyze``'s.
 
 The node runs as its own process, started fresh for each replay (the fixture's stamps are
@@ -14,21 +15,26 @@ before the first replayed message on both links:
 Then every output must arrive, equal to the analysis, with the same stamps.
 """
 
+from bagtools import (
+    FIXTURE,
+    NODE_NS,
+    OUTPUTS,
+    assert_messages_equal,
+    read_bag,
+    run_tool,
+    script,
+    stamp_ns,
+)
+from nav_msgs.msg import Odometry
 from rclpy.serialization import serialize_message
 from rosbags.rosbag2 import Reader
-
-from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.bag.bagio import add_topic, open_writer
-
 from helpers.listener import Listener
 from helpers.node_driver import PROBE_JOINTS, PROBE_NS, PROBE_Q, PROBE_V, NodeDriver
 from helpers.processes import Process
 from helpers.robot_io import joint_state, odometry
-
-from bagtools import (FIXTURE, NODE_NS, OUTPUTS, assert_messages_equal, read_bag, run_tool,
-                      script, stamp_ns)
 
 # Same computation on the same inputs in two processes, only lossless float64 serialisation
 # between them: 1e-12 leaves room for nothing but libm differences.

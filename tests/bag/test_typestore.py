@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The type store registers ffm_dynamics_msgs from the installed package's own .msg files."""
 
 import json
@@ -5,10 +6,9 @@ from pathlib import Path
 
 import pytest
 from ament_index_python.packages import get_package_share_directory
+from bagtools import NODE_NS, OUTPUTS, assert_messages_equal, read_bag
 
 from ffm_dynamics.bag.typestore import typestore
-
-from bagtools import NODE_NS, OUTPUTS, assert_messages_equal, read_bag
 
 SHARE = Path(get_package_share_directory("ffm_dynamics_msgs"))
 NAMES = sorted(p.stem for p in (SHARE / "msg").glob("*.msg"))

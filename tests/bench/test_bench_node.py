@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``make bench``'s node benchmark runs end to end: a short, slow run, checked for content only.
 
 No time is asserted (these machines are noisy): the run must complete, every input of the

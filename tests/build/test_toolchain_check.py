@@ -6,8 +6,8 @@ cmeel prefix, or the system ROS); the cases below take one thing away each.
 """
 
 import os
-from pathlib import Path
 import subprocess
+from pathlib import Path
 
 import pytest
 

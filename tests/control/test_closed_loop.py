@@ -19,17 +19,17 @@ import yaml
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
-from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics  # noqa: E402
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
-from helpers.listener import Listener  # noqa: E402
-from helpers.node_driver import CONFIG  # noqa: E402
-from helpers.processes import Process, python_module  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ffm_dynamics.stamps import stamp_to_ns  # noqa: E402
 from ffm_dynamics.core import Tier, load_robot  # noqa: E402
 from ffm_dynamics.sim import HOME_CONFIGURATIONS  # noqa: E402
+from ffm_dynamics.stamps import stamp_to_ns  # noqa: E402
+from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics  # noqa: E402
+from helpers.listener import Listener  # noqa: E402
+from helpers.node_driver import CONFIG  # noqa: E402
+from helpers.processes import Process, python_module  # noqa: E402
 
 PUBLISH_RATE = 200.0  # [Hz] states, ticks and commands
 PERIOD = 1.0 / PUBLISH_RATE  # [s] the hold of each command

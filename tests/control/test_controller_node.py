@@ -11,10 +11,9 @@ import pytest
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
 
 from ffm_dynamics.controller_node import reduced_state  # noqa: E402
-from ffm_dynamics.outputs import (fill_reduced_dynamics, fill_self_motion,  # noqa: E402
-                                  new_outputs)
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot  # noqa: E402
+from ffm_dynamics.outputs import fill_reduced_dynamics, fill_self_motion, new_outputs  # noqa: E402
 from ffm_dynamics.stamps import stamp_from_ns  # noqa: E402
-from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS  # noqa: E402
 
 
 @pytest.mark.parametrize('param, named', [

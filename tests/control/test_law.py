@@ -6,9 +6,17 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffm_dynamics.control import (Gains, ReducedState, Target, attitude_error, circle_reference,
-                                  coordinated_law, energy, potential)
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS, load_robot
+from ffm_dynamics.control import (
+    Gains,
+    ReducedState,
+    Target,
+    attitude_error,
+    circle_reference,
+    coordinated_law,
+    energy,
+    potential,
+)
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot
 from ffm_dynamics.sim import HOME_CONFIGURATIONS, Simulator
 
 GAINS = Gains(k_base=100.0, d_base=100.0, k_position=400.0, d_position=60.0,

@@ -1,7 +1,8 @@
+# SPDX-License-Identifier: Apache-2.0
 """Fixtures of the core tests: the robot cases of core_cases."""
 
-from pathlib import Path
 import sys
+from pathlib import Path
 
 import pytest
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Shared helpers: robots on their own base and on a 100 kg bus, and sampled states.
 
 Draws come from fixed seeds. Each robot case is ``(name, base)`` with ``base`` 'own' (the

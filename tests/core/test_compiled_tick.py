@@ -21,12 +21,12 @@ import dataclasses
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from core_cases import ALL_CASES, NO_FREEZE, robot, states
-from helpers import lapack_failure
+
 import ffm_dynamics_core_cpp
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS, Tick, Tier
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tick, Tier
 from ffm_dynamics.core.reference import INVERSE_FLOOR, LU_FLOOR, ReferenceCore
+from helpers import lapack_failure
 
 ROUND_OFF = 1e-12
 KAPPA_FREE = 10.0

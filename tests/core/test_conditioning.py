@@ -1,10 +1,11 @@
+# SPDX-License-Identifier: Apache-2.0
 """The conditioning claim: sigma_G tracks sigma_min(J_oplus) in rank."""
 
 import numpy as np
 import pytest
+from core_cases import ALL_CASES, NO_FREEZE, robot, states, ticks
 from scipy.stats import spearmanr
 
-from core_cases import ALL_CASES, NO_FREEZE, robot, states, ticks
 from ffm_dynamics.core import DynamicsCore
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Each identity of coupled-dynamics-core.md, checked against Pinocchio and physics.
 
 Every test runs over ``N_CONFIGS`` states from a fixed seed for each robot and base. The
@@ -9,8 +10,8 @@ core's own formulas re-derived.
 import numpy as np
 import pinocchio as pin
 import pytest
+from core_cases import NO_FREEZE, along, rel_err, robot, states, ticks
 
-from core_cases import along, NO_FREEZE, rel_err, robot, states, ticks
 from ffm_dynamics.core import DynamicsCore
 
 # Round-off tolerance for quantities computed by a few products of O(1)-conditioned

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Loading robots: by name, from a URDF file or string, locked joints, base inertia override."""
 
 import xml.etree.ElementTree as ElementTree
@@ -6,8 +7,14 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffm_dynamics.core import (load_robot, RobotConfigError, ROBOTS, UnknownFrameError,
-                               UnknownJointError, UnknownRobotError)
+from ffm_dynamics.core import (
+    ROBOTS,
+    RobotConfigError,
+    UnknownFrameError,
+    UnknownJointError,
+    UnknownRobotError,
+    load_robot,
+)
 from ffm_dynamics.core.robot import _robots_dir
 
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Every output finite for every finite input; clear errors for unusable input."""
 
 import dataclasses
@@ -7,10 +8,16 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from core_cases import ALL_CASES, rel_err, robot, states
-from ffm_dynamics.core import (DynamicsCore, InvalidStateError, QUATERNION_NORM_TOLERANCE,
-                               state_from_ros, SUGGESTED_THRESHOLDS, Tier)
+
+from ffm_dynamics.core import (
+    QUATERNION_NORM_TOLERANCE,
+    SUGGESTED_THRESHOLDS,
+    DynamicsCore,
+    InvalidStateError,
+    Tier,
+    state_from_ros,
+)
 from ffm_dynamics.core.state import MAX_ABS_VALUE
 
 

@@ -1,11 +1,12 @@
+# SPDX-License-Identifier: Apache-2.0
 """The three tiers give exactly their formulas; freezing, hysteresis, n_hat continuity."""
 
 import numpy as np
 import pinocchio as pin
 import pytest
-
 from core_cases import ALL_CASES, REDUNDANT_CASES, robot, states
-from ffm_dynamics.core import DynamicsCore, ParameterError, SUGGESTED_THRESHOLDS, Tier
+
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, ParameterError, Tier
 
 # The inverses are built from one SVD; the references below use NumPy's SVD or closed forms
 # of condition <= 1 / sigma_min(J_oplus)^2 <= ~1e6 over the samples: 1e-9 relative.

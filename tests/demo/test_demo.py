@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """`make demo`: simulator and node as processes, a live view, plots, a clean end (also Ctrl-C)."""
 
 import shutil

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The Docker image and compose files, checked without a Docker engine.
 
 docker/Dockerfile and docker/compose.yaml are parsed (dockerfile-parse, PyYAML) and everything

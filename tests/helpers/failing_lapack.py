@@ -14,9 +14,8 @@ import os
 import runpy
 import sys
 
-import numpy as np
-
 import lapack_failure
+import numpy as np
 
 
 def _raising_while(trigger, routine):

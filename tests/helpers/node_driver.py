@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Drive a dynamics node running in its own process, over DDS, one tick at a time."""
 
 import os
@@ -7,11 +8,11 @@ from pathlib import Path
 import numpy as np
 from ament_index_python.packages import get_package_prefix
 from diagnostic_msgs.msg import DiagnosticArray
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from helpers.listener import Listener
 from helpers.processes import Process
 from helpers.robot_io import joint_state, odometry

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Start project programs as processes of their own and stop them cleanly."""
 
 import os

@@ -1,13 +1,14 @@
+# SPDX-License-Identifier: Apache-2.0
 """A process that publishes the sample messages on reliable, transient-local topics until stopped.
 
 Run as ``python -m helpers.publish_samples`` from tests/.
 """
 
 import rclpy
-from ffm_dynamics import stopping
-from ffm_dynamics.spin import spin_until_stopped
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
+from ffm_dynamics import stopping
+from ffm_dynamics.spin import spin_until_stopped
 from helpers.samples import SAMPLES
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Build the node's input messages from Pinocchio (q, v), independently of the node's code.
 
 Pinocchio's free-flyer q = [p (3), quaternion x y z w (4), q_arm], v = [v_b; w_b; qdot] with

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """One message of each ffm_dynamics_msgs type, with distinctive values in every field.
 
 Values are chosen so that a field swapped, truncated or rounded to float32 shows: irrational
@@ -7,9 +8,10 @@ fractions, negative and huge numbers, a 7-DOF arm's worth of entries.
 import math
 
 from builtin_interfaces.msg import Time
-from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 from geometry_msgs.msg import Vector3
 from std_msgs.msg import Header
+
+from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
 N = 7
 JOINTS = [f"panda_joint{i}" for i in range(1, N + 1)]

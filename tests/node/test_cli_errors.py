@@ -12,6 +12,7 @@ import yaml
 pytest.importorskip("ffm_dynamics_msgs", reason="needs the built workspace (make build)")
 
 from ament_index_python.packages import get_package_prefix  # noqa: E402
+
 from helpers.node_driver import CONFIG  # noqa: E402
 
 FIXTURE = Path(__file__).resolve().parents[1] / "data" / "sim_pass"

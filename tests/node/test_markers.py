@@ -8,9 +8,8 @@ import pytest
 from builtin_interfaces.msg import Time
 from visualization_msgs.msg import Marker, MarkerArray
 
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS, Tier, load_robot
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
 from ffm_dynamics.markers import TIER_COLOURS, build_markers
-
 from helpers.node_driver import PROBE_Q, PROBE_V, NodeDriver
 from helpers.robot_io import random_states
 

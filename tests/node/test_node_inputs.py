@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Bad input is rejected, counted by reason, shown in diagnostics; the next good one is served.
 
 Over DDS, one case of each path through the node (a joint state, a base state, raw bytes
@@ -14,7 +15,6 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.serialization import serialize_message
 
 from ffm_dynamics.core import load_robot
-
 from helpers.node_driver import NodeDriver
 from helpers.robot_io import joint_state, odometry
 

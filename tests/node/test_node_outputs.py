@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The node, as its own process over DDS, publishes exactly the core's Tick on the same inputs."""
 
 import numpy as np
@@ -9,7 +10,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.core import DynamicsCore, load_robot, state_from_ros
-
 from helpers.node_driver import CONFIG, PROBE_Q, PROBE_V, NodeDriver
 from helpers.robot_io import joint_state, odometry, random_states
 

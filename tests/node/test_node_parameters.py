@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Bad parameters stop start-up with one line naming them; run-time changes are validated."""
 
 import os
@@ -7,12 +8,10 @@ import pytest
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
 
-from helpers.node_driver import (PROBE_JOINTS, PROBE_Q, PROBE_V, NodeDriver,
-                                 dynamics_node_command)
+from ffm_dynamics.realtime import CPU_DMA_LATENCY
+from helpers.node_driver import PROBE_JOINTS, PROBE_Q, PROBE_V, NodeDriver, dynamics_node_command
 from helpers.processes import Process, may_use_sched_fifo
 from helpers.robot_io import joint_state, odometry
-
-from ffm_dynamics.realtime import CPU_DMA_LATENCY
 
 BAD = [
     (["-p", "sigma_c3:=0.5"], "'sigma_c2'", "sigma_c3"),
@@ -44,7 +43,7 @@ def test_bad_parameter_fails_start_up_with_its_name(args, name, allowed):
 
 
 def test_an_empty_list_is_refused_with_the_sentinel_to_use():
-    """rclpy leaves a parameter given as [] unset (without a params file setting it, which
+    """Rclpy leaves a parameter given as [] unset (without a params file setting it, which
     would win), so the node would run on an unset parameter: it refuses it by name."""
     process = Process(dynamics_node_command()[:2] + ["-p", "locked_joints:=[]"])
     assert process.wait(timeout=60) == 2, process.output

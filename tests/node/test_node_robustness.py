@@ -17,8 +17,15 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
 from helpers.listener import Listener
-from helpers.node_driver import (CONFIG, PROBE_JOINTS, PROBE_Q, PROBE_V, RELIABLE, NodeDriver,
-                                 dynamics_node_command)
+from helpers.node_driver import (
+    CONFIG,
+    PROBE_JOINTS,
+    PROBE_Q,
+    PROBE_V,
+    RELIABLE,
+    NodeDriver,
+    dynamics_node_command,
+)
 from helpers.processes import Process
 from helpers.robot_io import joint_state, odometry
 

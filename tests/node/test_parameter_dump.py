@@ -11,13 +11,12 @@ from rcl_interfaces.msg import ParameterType
 from rcl_interfaces.srv import GetParameters, ListParameters
 from rclpy.parameter import parameter_value_to_python
 
-from helpers.listener import Listener
-from helpers.node_driver import CONFIG, dynamics_node_command
-from helpers.processes import Process, python_module
-
 from ffm_dynamics.controller_node import CONTROLLER_NODE_PARAMETERS
 from ffm_dynamics.params import DYNAMICS_NODE_PARAMETERS, values_from_file
 from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
+from helpers.listener import Listener
+from helpers.node_driver import CONFIG, dynamics_node_command
+from helpers.processes import Process, python_module
 
 TIMEOUT = 60.0  # [s] start-up (imports, model, the sim's turning-point search) on a busy VM
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``thread_priority``: every thread of the process under SCHED_FIFO, or a reason why not;
 ``cpu_dma_latency``: the machine's CPU latency request held while the process runs, or why not.
 

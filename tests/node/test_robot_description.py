@@ -10,11 +10,6 @@ import pytest
 pytest.importorskip("ffm_dynamics_msgs", reason="needs the built workspace (make build)")
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
-from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
-from helpers.listener import Listener  # noqa: E402
-from helpers.node_driver import RELIABLE, dynamics_node_command  # noqa: E402
-from helpers.processes import Process, python_module  # noqa: E402
-from helpers.robot_io import joint_state, odometry  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
@@ -24,6 +19,11 @@ from ffm_dynamics.core import load_robot  # noqa: E402
 from ffm_dynamics.core.robot import example_urdf  # noqa: E402
 from ffm_dynamics.description_intake import DescriptionIntake, DescriptionStatus  # noqa: E402
 from ffm_dynamics.robot_description import ROBOT_DESCRIPTION_QOS  # noqa: E402
+from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
+from helpers.listener import Listener  # noqa: E402
+from helpers.node_driver import RELIABLE, dynamics_node_command  # noqa: E402
+from helpers.processes import Process, python_module  # noqa: E402
+from helpers.robot_io import joint_state, odometry  # noqa: E402
 
 XARM7 = example_urdf("xarm7").read_text()
 

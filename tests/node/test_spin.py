@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The lean loop (:func:`ffm_dynamics.spin.spin_with_fast_inputs`) over real DDS.
 
 A served node (fast subscriptions, a timer, a parameter service) runs the loop on a thread of

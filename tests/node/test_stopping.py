@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Ctrl-C and SIGTERM end the programs cleanly, even in the middle of heavy traffic.
 
 A ``KeyboardInterrupt`` raised inside pybind11 turns into an unrelated ``RuntimeError``
@@ -18,14 +19,14 @@ import pytest
 pytest.importorskip("ffm_dynamics_msgs", reason="needs the built workspace (make build)")
 
 from ament_index_python.packages import get_package_prefix  # noqa: E402
-from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
-from helpers.listener import Listener  # noqa: E402
-from helpers.node_driver import CONFIG, dynamics_node_command  # noqa: E402
-from helpers.processes import Process, python_module  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from ffm_dynamics.stopping import SIGNALS, StopRequest  # noqa: E402
+from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
+from helpers.listener import Listener  # noqa: E402
+from helpers.node_driver import CONFIG, dynamics_node_command  # noqa: E402
+from helpers.processes import Process, python_module  # noqa: E402
 
 
 @pytest.fixture

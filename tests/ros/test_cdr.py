@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The node reads its inputs from CDR bytes: the same values as from the decoded messages.
 
 Reference serializers: rclpy's (Fast CDR, what the node receives over DDS) and rosbags' (an

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The launch files, read as source (``launch`` and ``launch_ros`` are not available as wheels).
 
 What can break without ROS 2 installed is checked: every launch file is installed, every node

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The message package builds and its messages cross process boundaries over DDS intact."""
 
 import importlib

@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The parameter tables: one validator, parameter files read by rclpy, the README's tables.
+"""The parameter tables: one validator, parameter files read by rclpy, the documented tables.
 
 What rclpy itself does with a declaration (types, ranges, read-only, every parameter with a
 value over the parameter services) is tested over DDS in tests/node/test_parameter_dump.py.
@@ -14,25 +14,35 @@ import yaml
 from rclpy.parameter import Parameter
 
 from ffm_dynamics.controller_node import CONTROLLER_NODE_PARAMETERS
-from ffm_dynamics.params import (DYNAMICS_NODE_PARAMETERS, ROBOT_DEFAULT, ParameterError,
-                                 check, check_changes, markdown, robot_from_values,
-                                 values_from_file)
+from ffm_dynamics.params import (
+    DYNAMICS_NODE_PARAMETERS,
+    ROBOT_DEFAULT,
+    ParameterError,
+    check,
+    check_changes,
+    markdown,
+    robot_from_values,
+    values_from_file,
+)
 from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "ffm_dynamics.yaml"
-README = ROOT / "README.md"
 TABLES = {"dynamics_node": DYNAMICS_NODE_PARAMETERS, "sim_node": SIM_NODE_PARAMETERS,
           "coordinated_controller": CONTROLLER_NODE_PARAMETERS}
+# The main node's table in the README, the others in docs/parameters.md.
+DOCUMENT = {"dynamics_node": ROOT / "README.md", "sim_node": ROOT / "docs" / "parameters.md",
+            "coordinated_controller": ROOT / "docs" / "parameters.md"}
 ROWS = {spec.name: spec for spec in DYNAMICS_NODE_PARAMETERS}
 
 
 @pytest.mark.parametrize("node", sorted(TABLES))
-def test_the_readme_table_is_the_generated_one(node):
-    """README.md holds each node's table between its markers, exactly as generated."""
-    text = README.read_text()
+def test_the_documented_table_is_the_generated_one(node):
+    """The docs hold each node's table between its markers, exactly as generated."""
+    text = DOCUMENT[node].read_text()
     found = re.search(rf"<!-- params:{node} -->\n(.*?)<!-- /params -->", text, re.S)
-    assert found, f"README.md lacks the block <!-- params:{node} --> ... <!-- /params -->"
+    assert found, (f"{DOCUMENT[node].name} lacks the block <!-- params:{node} --> ... "
+                   "<!-- /params -->")
     assert found.group(1).strip() == markdown(TABLES[node]).strip()
 
 

@@ -3,7 +3,7 @@
 
 import pytest
 
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS, load_robot
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot
 
 
 @pytest.fixture(scope="session")

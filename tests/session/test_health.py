@@ -2,10 +2,10 @@
 """The health counters and the level of a report, in-process, with real ticks of each tier."""
 
 import pytest
-from helpers.decoded_inputs import MS, T0, state
 
 from ffm_dynamics.core import Tier
 from ffm_dynamics.health import Health, Level
+from helpers.decoded_inputs import MS, T0, state
 
 SECOND = 1_000_000_000
 

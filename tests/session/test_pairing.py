@@ -10,11 +10,10 @@ import math
 import numpy as np
 import pytest
 
-from helpers.decoded_inputs import MS, T0, base_input, joint_input, state
-
-from ffm_dynamics.core import DynamicsCore, InvalidStateError, SUGGESTED_THRESHOLDS
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, InvalidStateError
 from ffm_dynamics.inputs import InputError
 from ffm_dynamics.pairing import BASE_HISTORY, InputPairing
+from helpers.decoded_inputs import MS, T0, base_input, joint_input, state
 
 
 def _expected_v_c(robot, q, v):

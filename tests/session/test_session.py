@@ -11,13 +11,13 @@ import math
 import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
+
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore
+from ffm_dynamics.health import Level
+from ffm_dynamics.session import Served, Session, Waiting
 from helpers import lapack_failure
 from helpers.decoded_inputs import MS, T0, base_input, joint_input, state
 from helpers.robot_io import joint_state, odometry
-
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS
-from ffm_dynamics.health import Level
-from ffm_dynamics.session import Served, Session, Waiting
 
 
 def _session(core, robot, **kwargs):

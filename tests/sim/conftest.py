@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Robots and random states shared by the simulator tests (fixed seeds)."""
 
 import numpy as np

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """MuJoCo's conventions against Pinocchio's: tested, not assumed.
 
 MuJoCo's free joint stores the quaternion w first and the linear velocity of the body origin
@@ -19,7 +20,7 @@ import pinocchio as pin
 import pytest
 
 from ffm_dynamics.core import DynamicsCore, load_robot
-from ffm_dynamics.sim import build_mujoco, Simulator
+from ffm_dynamics.sim import Simulator, build_mujoco
 
 REL = 1e-9
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Free floating with zero momentum: the initial base velocity cancels the arm's, and the
 physics (internal joint torques only, RK4 at 1 ms) keeps linear and angular momentum at zero.
 
@@ -8,7 +9,7 @@ state converted to its conventions) and by MuJoCo (subtree_linvel, subtree_angmo
 import numpy as np
 import pinocchio as pin
 
-from ffm_dynamics.sim import ComputedTorqueTracker, plan_pass, Simulator
+from ffm_dynamics.sim import ComputedTorqueTracker, Simulator, plan_pass
 
 # The issue's figure, absolute [kg m/s, kg m^2/s]. For scale: the base's own linear momentum in
 # the 5 s run reaches ~4 kg m/s (the parts move, their sum does not) and the observed drift is

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``sim_node`` as its own process, heard over DDS: rate, pacing, content, /clock, exit codes.
 
 Rates are measured, not assumed: the achieved rate is compared with the requested one with a
@@ -13,14 +14,14 @@ import pytest
 
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
 
-from helpers.listener import Listener  # noqa: E402
-from helpers.processes import Process, python_module  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
-from ffm_dynamics.stamps import stamp_to_ns  # noqa: E402
 from ffm_dynamics.core import state_from_ros  # noqa: E402
+from ffm_dynamics.stamps import stamp_to_ns  # noqa: E402
+from helpers.listener import Listener  # noqa: E402
+from helpers.processes import Process, python_module  # noqa: E402
 
 RATE = 500.0
 WINDOW = 3.0  # [s] of steady publishing measured

@@ -8,12 +8,12 @@ pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus  # noqa: E402
 from geometry_msgs.msg import WrenchStamped  # noqa: E402
-from helpers.listener import Listener  # noqa: E402
-from helpers.processes import Process, python_module  # noqa: E402
 from nav_msgs.msg import Odometry  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from ffm_dynamics.sim import HOME_CONFIGURATIONS  # noqa: E402
+from helpers.listener import Listener  # noqa: E402
+from helpers.processes import Process, python_module  # noqa: E402
 
 START_TIMEOUT = 60.0  # [s] imports and model compilation on a loaded machine
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The scripted pass near a singularity, its tracker, and the three tiers it drives the core
 through at the core's suggested thresholds (offline: the simulator stepped, core.step called
 at the simulator's 500 Hz publish rate)."""
@@ -5,9 +6,14 @@ at the simulator's 500 Hz publish rate)."""
 import numpy as np
 import pytest
 
-from ffm_dynamics.core import DynamicsCore, SUGGESTED_THRESHOLDS, Tier
-from ffm_dynamics.sim import (ComputedTorqueTracker, plan_pass, Simulator, SingularityPass,
-                              turning_depth)
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier
+from ffm_dynamics.sim import (
+    ComputedTorqueTracker,
+    Simulator,
+    SingularityPass,
+    plan_pass,
+    turning_depth,
+)
 
 
 def test_pass_derivatives_match_finite_differences():

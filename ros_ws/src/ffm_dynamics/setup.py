@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """ament_python package ffm_dynamics: the core library, the nodes, launch files, tools."""
 
 from glob import glob

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Parameters of the ffm_dynamics reduced-dynamics node (ros2 run ffm_dynamics dynamics_node
 # --ros-args --params-file config/ffm_dynamics.yaml). Defaults: the Franka panda on a 100 kg
 # spacecraft bus. Units in brackets; `ros2 param describe` shows the ranges.

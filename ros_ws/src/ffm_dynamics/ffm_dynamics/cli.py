@@ -36,7 +36,7 @@ def exit_usage(prog: str, message: str) -> NoReturn:
 
 
 def ros_arguments_error(rcl_message: str) -> str:
-    """rcl's refusal of the command line (``failed to initialize rcl: Couldn't parse ...:
+    """Rcl's refusal of the command line (``failed to initialize rcl: Couldn't parse ...:
     '-p x=1'. Error: ..., at file.c:123``) as: the argument, then what is allowed."""
     text = rcl_message.split('failed to initialize rcl: ', 1)[-1]
     text = re.split(r'\. Error: |, at /', text, maxsplit=1)[0]
@@ -52,4 +52,5 @@ class OneLineParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose errors are one line (and exit status 2)."""
 
     def error(self, message: str) -> NoReturn:
+        """Print ``message`` on one line and exit with status 2."""
         exit_usage(self.prog, f'{message} (see {self.prog} --help)')

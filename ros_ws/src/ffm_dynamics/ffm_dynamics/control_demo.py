@@ -29,11 +29,12 @@ import pinocchio as pin
 import rclpy
 from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
-from ffm_dynamics_msgs.msg import ControllerState
 from matplotlib.figure import Figure
 from nav_msgs.msg import Odometry
 from rclpy.executors import SingleThreadedExecutor
 from sensor_msgs.msg import JointState
+
+from ffm_dynamics_msgs.msg import ControllerState
 
 from . import stopping
 from .cli import USAGE_STATUS, OneLineParser, exit_usage

@@ -27,20 +27,36 @@ from dataclasses import dataclass
 import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics, SelfMotion
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
+from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics, SelfMotion
+
 from . import stopping
 from .cli import USAGE_STATUS
-from .control.law import (Gains, ReducedState, Target, coordinated_law, energy,
-                          rotation_from_quaternion)
+from .control.law import (
+    Gains,
+    ReducedState,
+    Target,
+    coordinated_law,
+    energy,
+    rotation_from_quaternion,
+)
 from .control.reference import circle_reference
 from .core import Tier
-from .params import (ROBOT_PARAMETERS, UNSET_ARRAY, Param, ParameterError, Type,
-                     check_changes, declare, is_unset_array, robot_from_values)
+from .params import (
+    ROBOT_PARAMETERS,
+    UNSET_ARRAY,
+    Param,
+    ParameterError,
+    Type,
+    check_changes,
+    declare,
+    is_unset_array,
+    robot_from_values,
+)
 from .spin import spin_until_stopped
 from .stamps import stamp_to_ns
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``make demo``: the simulator and the dynamics node as two processes, a live view, plots.
 
     python -m ffm_dynamics.demo [--seconds 20] [--output demo_output] [--params-file F]
@@ -20,15 +21,16 @@ from pathlib import Path
 import numpy as np
 import rclpy
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 from . import stopping
 from .cli import USAGE_STATUS, OneLineParser, exit_usage
 from .core import Tier
-from .stamps import stamp_to_ns
 from .plots import save_plots
+from .stamps import stamp_to_ns
 
 __all__ = ['main']
 

@@ -9,9 +9,10 @@ description delivered once more), or a refusal with a one-line reason, the model
 none) staying as it was.
 """
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from enum import IntEnum
-from typing import Any, Callable
+from typing import Any
 
 __all__ = ['DescriptionIntake', 'DescriptionOutcome', 'DescriptionStatus']
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The dynamics session's health: counts, rates and the status built from them; no ROS here.
 
 Levels: OK; WARN while waiting for the model (a ``robot_description``) or for the first

@@ -13,7 +13,6 @@ installed rclpy is another one, so that the loop serves with the stock executor 
 
 import importlib.metadata
 from contextlib import ExitStack, contextmanager
-from typing import Optional
 
 try:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -26,7 +25,7 @@ __all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'unsupported']
 RCLPY_SERIES = '7.1'
 
 
-def unsupported() -> Optional[str]:
+def unsupported() -> str | None:
     """None when the installed rclpy is of :data:`RCLPY_SERIES`, else the reason, one line."""
     if _rclpy is None or not hasattr(_rclpy, 'WaitSet'):
         return 'rclpy has no wait-set binding at rclpy.impl.implementation_singleton'

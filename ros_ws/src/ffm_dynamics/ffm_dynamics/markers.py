@@ -47,7 +47,7 @@ def _rotation_matrix(quaternion_xyzw) -> np.ndarray:
 
 
 def _quaternion(rotation) -> tuple:
-    """x y z w of a proper rotation matrix (Shepperd's method, stable near every angle)."""
+    """X y z w of a proper rotation matrix (Shepperd's method, stable near every angle)."""
     m = np.asarray(rotation, dtype=float)
     trace = np.trace(m)
     if trace > 0.0:

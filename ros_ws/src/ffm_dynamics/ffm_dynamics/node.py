@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The reduced-dynamics node: joint and base states in, the core's Tick out on typed topics.
 
 Inputs (relative names, remappable), best effort so that both reliable and best-effort
@@ -34,25 +35,33 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+
+from . import stopping
+from .core import DynamicsCore
+from .core.tiers import Thresholds
 from .diagnostics import diagnostic_array
 from .health import Health
 from .markers import build_markers
 from .outputs import fill_conditioning, fill_reduced_dynamics, fill_self_motion, new_outputs
+from .params import (
+    DYNAMICS_NODE_PARAMETERS,
+    THRESHOLD_NAMES,
+    DynamicsParameters,
+    ParameterError,
+    check_changes,
+    declare,
+    dynamics_core,
+)
+from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .robot_description import DescriptionSubscription
 from .session import Rejected, Served, Session, Waiting
-from .stamps import stamp_from_ns
-from . import stopping
-from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import serve
-from .core import DynamicsCore
-from .core.tiers import Thresholds
-from .params import (DYNAMICS_NODE_PARAMETERS, THRESHOLD_NAMES, DynamicsParameters,
-                     ParameterError, check_changes, declare, dynamics_core)
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+from .stamps import stamp_from_ns
 
 __all__ = ['DynamicsNode', 'main']
 

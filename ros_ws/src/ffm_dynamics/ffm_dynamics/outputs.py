@@ -8,6 +8,7 @@ element. Generalized vectors are ordered ``[base linear (3), base angular (3), a
 
 import numpy as np
 import pinocchio as pin
+
 from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
 from .stamps import doubles

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The node's input rule: each joint state ticks the core with the latest base state.
 
 Shared by the dynamics node (live, over DDS) and ``ffm-analyze`` (offline, from a bag), so
@@ -30,8 +31,8 @@ from collections import deque
 
 import numpy as np
 
-from .inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
 from .core import InvalidStateError, state_from_ros
+from .inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
 
 __all__ = ['BASE_HISTORY', 'InputError', 'InputPairing', 'InvalidStateError']
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Parameters declared once: one table per node drives declaration, validation and the docs.
 
 A :class:`Param` row gives a parameter's name, type, default, range, read-only flag and
@@ -9,8 +10,8 @@ description (units in brackets). From the tables come:
   change (:func:`check_changes`, the nodes' on-set-parameters callback) and to a parameter
   file read without a node (:func:`values_from_file`, through rclpy's own
   ``parameter_dict_from_yaml_file``, for ``ffm-analyze``);
-- the README's parameter tables (:func:`markdown`; ``python -m ffm_dynamics.params
-  --markdown`` prints them), which a test compares with README.md.
+- the parameter tables of README.md and docs/parameters.md (:func:`markdown`; ``python -m
+  ffm_dynamics.params --markdown`` prints them), which a test compares with those files.
 
 Every parameter has a value: rclpy can neither declare an empty array with a static type
 nor read ``[]`` from a parameter file or ``-p`` (the parameter would be left unset, and
@@ -24,17 +25,27 @@ Adding a parameter is one row in the node's table; the node reads it from the di
 import argparse
 import array
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Callable, Optional
 
 import yaml
-from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
-                                SetParametersResult)
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 from rclpy.exceptions import ParameterException
 from rclpy.parameter import Parameter, parameter_dict_from_yaml_file
 
-from .core import (ROBOTS, SUGGESTED_THRESHOLDS, DynamicsCore, ParameterError,
-                   RobotConfigError, load_robot)
+from .core import (
+    ROBOTS,
+    SUGGESTED_THRESHOLDS,
+    DynamicsCore,
+    ParameterError,
+    RobotConfigError,
+    load_robot,
+)
 from .session import TICK_MODES
 from .spin import EXECUTORS
 
@@ -68,12 +79,12 @@ class Param:
     default: object
     description: str
     """What it does, units in brackets, the meaning of any sentinel."""
-    range: Optional[tuple] = None
+    range: tuple | None = None
     """``(lo, hi)``, inclusive, for a double or an integer; rclpy enforces it too."""
     read_only: bool = True
     choices: tuple = ()
     """The allowed values of a string parameter (empty: any)."""
-    rule: Optional[Callable] = None
+    rule: Callable | None = None
     """``rule(value)`` returns what is allowed when ``value`` is not, else None."""
 
     def descriptor(self) -> ParameterDescriptor:
@@ -206,7 +217,7 @@ def _shown(value) -> str:
 
 
 def markdown(table) -> str:
-    """The README's table of ``table``: name, type, default, range, read-only, description."""
+    """The documented table of ``table``: name, type, default, range, read-only, description."""
     lines = ['| name | type | default | allowed | read-only | description |',
              '| --- | --- | --- | --- | --- | --- |']
     for spec in table:
@@ -312,7 +323,7 @@ DYNAMICS_PARAMETERS = (
 DYNAMICS_NODE_PARAMETERS = ROBOT_PARAMETERS + DYNAMICS_PARAMETERS
 
 
-def example_robot_name(values: dict) -> Optional[str]:
+def example_robot_name(values: dict) -> str | None:
     """The example-robot-data name the robot comes from, or None for a URDF source."""
     if values['robot_description'] or values['urdf_path']:
         return None
@@ -400,7 +411,7 @@ class DynamicsParameters:
         return {name: getattr(self, name) for name in THRESHOLD_NAMES}
 
 
-def dynamics_core(values: dict, urdf: str = '', thresholds: Optional[dict] = None):
+def dynamics_core(values: dict, urdf: str = '', thresholds: dict | None = None):
     """``(robot, DynamicsParameters, DynamicsCore)`` from the dynamics node's checked
     values, the robot from ``urdf`` when given (see :func:`robot_from_values`), the core with
     ``thresholds`` when given (those in force at run time), else the values'; raise
@@ -420,11 +431,12 @@ def _readme_tables() -> str:
 
 
 def main(argv=None):
-    """``python -m ffm_dynamics.params --markdown``: print the README's parameter tables."""
+    """``python -m ffm_dynamics.params --markdown``: print the parameter tables of the docs
+    (README.md: the dynamics node's; docs/parameters.md: the others)."""
     parser = argparse.ArgumentParser(prog='python -m ffm_dynamics.params',
                                      description=main.__doc__)
     parser.add_argument('--markdown', action='store_true', required=True,
-                        help="print the nodes' tables between the README's markers")
+                        help="print the nodes' tables between the docs' markers")
     parser.parse_args(argv)
     print(_readme_tables(), end='')
 

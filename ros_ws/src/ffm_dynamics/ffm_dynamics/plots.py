@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The run plots shared by ``make demo`` and ``ffm-analyze --plot``: PNG files via matplotlib.
 
 Inputs are plain arrays over ticks (no ROS, no core objects), so a caller can fill them from

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Real-time tuning of the node's process and machine: thread priority and CPU wake-up latency.
 
 On a loaded machine the tail of the node's latency is set by the scheduler, not by the

@@ -8,8 +8,8 @@ controller manager reads it from there). What the node does with each descriptio
 :mod:`ffm_dynamics.description_intake`'s, without ROS.
 """
 
+from collections.abc import Callable
 from pathlib import Path
-from typing import Callable
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy

@@ -19,7 +19,6 @@ not converge, say): the session then serves the next input as usual.
 """
 
 from dataclasses import dataclass
-from typing import Optional, Union
 
 import numpy as np
 
@@ -68,7 +67,7 @@ class Waiting:
     """True for the first such joint state of the session (the node logs it once)."""
 
 
-Outcome = Optional[Union[Served, Rejected, Waiting]]
+Outcome = Served | Rejected | Waiting | None
 
 
 class Session:
@@ -84,7 +83,7 @@ class Session:
 
     def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
                  decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0,
-                 health: Optional[Health] = None):
+                 health: Health | None = None):
         if tick_mode not in TICK_MODES:
             raise ValueError(f'tick_mode {tick_mode!r} is not one of {TICK_MODES}')
         self.pairing = InputPairing(core, joint_names, stale_timeout)
@@ -101,7 +100,7 @@ class Session:
         self.health.reject(reason, detail)
         return Rejected(reason, detail)
 
-    def base_state(self, message: Union[bytes, BaseStateInput]) -> Optional[Rejected]:
+    def base_state(self, message: bytes | BaseStateInput) -> Rejected | None:
         """Take a base state (``nav_msgs/Odometry`` CDR bytes, or decoded).
 
         Returns None when it is in force, or a :class:`Rejected`: refused (the previous one
@@ -123,7 +122,7 @@ class Session:
             return self._reject(notice.reason, str(notice))
         return None
 
-    def joint_state(self, message: Union[bytes, JointStateInput]) -> Outcome:
+    def joint_state(self, message: bytes | JointStateInput) -> Outcome:
         """Take a joint state (``sensor_msgs/JointState`` CDR bytes, or decoded).
 
         In ``joint_state`` tick mode, tick on it; in ``timer`` mode, hold it for the next

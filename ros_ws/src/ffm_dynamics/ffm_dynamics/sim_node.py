@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``sim_node``: the MuJoCo free-flying robot as a ROS 2 node.
 
 Simulates the robot the dynamics node loads (the same robot parameters, read by the same
@@ -33,25 +34,40 @@ import time
 
 import numpy as np
 import rclpy
+from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
 from . import stopping
 from .cli import USAGE_STATUS
-from .stamps import stamp_from_ns
-from .state_messages import joint_state_msg, odometry_msg
+from .params import (
+    ROBOT_PARAMETERS,
+    UNSET_ARRAY,
+    Param,
+    ParameterError,
+    Type,
+    declare,
+    example_robot_name,
+    is_unset_array,
+    robot_from_values,
+)
 from .robot_description import publish_robot_description, urdf_of_parameters
-from .params import (ROBOT_PARAMETERS, UNSET_ARRAY, Param, ParameterError, Type, declare,
-                     example_robot_name, is_unset_array, robot_from_values)
 from .sim.mjcf import INTEGRATORS
 from .sim.simulator import Simulator
-from .sim.trajectory import (ComputedTorqueTracker, DEFAULT_KD, DEFAULT_KP, DEFAULT_PERIOD,
-                             DEFAULT_SIGMA_TURN, plan_pass)
+from .sim.trajectory import (
+    DEFAULT_KD,
+    DEFAULT_KP,
+    DEFAULT_PERIOD,
+    DEFAULT_SIGMA_TURN,
+    ComputedTorqueTracker,
+    plan_pass,
+)
 from .sim_torque import TorqueInputs
+from .stamps import stamp_from_ns
+from .state_messages import joint_state_msg, odometry_msg
 
 CONTROL_MODES = ('trajectory', 'torque')
 

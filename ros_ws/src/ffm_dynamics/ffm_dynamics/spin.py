@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Serving a node whose input subscriptions run at 1 kHz: a lean wait loop beside the executor.
 
 rclpy's executors rebuild their wait set and wrap every callback in a task on each wake-up:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Ctrl-C and SIGTERM as a request to stop that the serving loops check, never an exception.
 
 rclpy's own signal handlers chain to Python's, which raises ``KeyboardInterrupt`` wherever the

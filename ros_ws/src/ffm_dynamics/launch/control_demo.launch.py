@@ -20,6 +20,7 @@ from launch_ros.substitutions import FindPackageShare
 
 
 def generate_launch_description():
+    """The launch description ``ros2 launch`` runs (see the module docstring)."""
     default_params = PathJoinSubstitution(
         [FindPackageShare('ffm_dynamics'), 'config', 'ffm_dynamics.yaml'])
     use_sim_time = LaunchConfiguration('use_sim_time')

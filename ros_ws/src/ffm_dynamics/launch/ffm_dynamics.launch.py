@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Start the reduced-dynamics node with a parameter file.
 
     ros2 launch ffm_dynamics ffm_dynamics.launch.py [params_file:=...] [namespace:=...]
@@ -18,6 +19,7 @@ from launch_ros.substitutions import FindPackageShare
 
 
 def generate_launch_description():
+    """The launch description ``ros2 launch`` runs (see the module docstring)."""
     default_params = PathJoinSubstitution(
         [FindPackageShare('ffm_dynamics'), 'config', 'ffm_dynamics.yaml'])
     return LaunchDescription([

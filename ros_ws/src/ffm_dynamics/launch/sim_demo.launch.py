@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The MuJoCo free-flying robot and the dynamics node, for users with ROS 2 installed.
 
     ros2 launch ffm_dynamics sim_demo.launch.py [params_file:=...] [robot:=panda]
@@ -20,6 +21,7 @@ from launch_ros.substitutions import FindPackageShare
 
 
 def generate_launch_description():
+    """The launch description ``ros2 launch`` runs (see the module docstring)."""
     default_params = PathJoinSubstitution(
         [FindPackageShare('ffm_dynamics'), 'config', 'ffm_dynamics.yaml'])
     params_file = LaunchConfiguration('params_file')

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Conditioning of the coordinated map Gamma and of the circumcentroidal
 # end-effector Jacobian J_oplus, and the tier of the damped inverse of J_oplus in force.
 # header.stamp: stamp of the joint state this tick used. header.frame_id: the base frame.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # What the coordinated controller did on one tick of the dynamics node: its pose errors, the
 # base force its law implies (zero: the base has no thrusters), the energy it keeps passive.
 # header.stamp: stamp of the tick (joint state) the commands answer. header.frame_id: world.

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # A dense real matrix, row-major: element (i, j) is data[i * cols + j].
 # Units are those of the quantity the enclosing field names.
 # Rows and columns indexing generalized coordinates follow the order

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Reduced equations of motion of the free-flying manipulator in the coordinates
 # nu = Gamma_ext v = [v_c (3); w_b (3); nu_e_oplus (6); zeta (1 when n = 7)].
 # Generalized velocity v = [base linear (3) m/s, base angular (3) rad/s, arm joints (n) rad/s],

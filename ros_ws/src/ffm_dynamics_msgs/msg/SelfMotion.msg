@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 # Self-motion of the redundant arm: the one motion that changes none of
 # [v_c; w_b; nu_e_oplus]. All arrays are empty when the arm has no redundancy (n = 6).
 # header.stamp: stamp of the joint state this tick used. header.frame_id: the base frame

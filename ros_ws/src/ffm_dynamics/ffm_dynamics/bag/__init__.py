@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Rosbag2 bags (Jazzy format, metadata version 9) without rosbag2: replay, record, analyze.
 
 Bags are read and written with ``rosbags`` (pip). Messages travel as the CDR bytes a bag

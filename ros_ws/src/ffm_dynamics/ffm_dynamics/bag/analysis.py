@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Run the core offline on a bag's joint and base states, as the dynamics node would.
 
 The bag's messages are taken in log-time order (the order a recorder received them, the order
@@ -53,6 +54,7 @@ class Series:
     """Refused inputs by reason, as the node counts them (its session's counter)."""
 
     def add(self, stamp_ns, tick):
+        """Record ``tick``, computed for the joint state stamped ``stamp_ns`` [ns]."""
         self.rows.append({'stamp_ns': stamp_ns, 'sigma_g': tick.sigma_g,
                           'sigma_max': tick.sigma_max, 'kappa': tick.kappa,
                           'sigma_min_j': tick.sigma_min_j, 'tier': int(tick.tier),

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``ffm-analyze``: the dynamics node's outputs computed offline from a bag, with plots and CSV.
 
     ffm-analyze BAG -o OUT [--params-file FILE] [--storage mcap|sqlite3] [--plot DIR]
@@ -16,9 +17,9 @@ row per tick. A bad bag, argument or parameter: one line on stderr, exit 2.
 
 from pathlib import Path
 
+from ..cli import OneLineParser
 from ..params import ParameterError
 from .analysis import BASE_TOPIC, JOINT_TOPIC, analyze, write_csv
-from ..cli import OneLineParser
 from .bagio import STORAGES, BagError, run_cli
 from .params_file import default_params_file, load_dynamics
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Opening, reading and writing rosbag2 bags with ``rosbags``, every failure one line.
 
 Bags are the rosbag2 Jazzy layout (a directory with ``metadata.yaml``, metadata version 9)
@@ -12,8 +13,7 @@ import sys
 from contextlib import contextmanager
 from pathlib import Path
 
-from rosbags.rosbag2 import ReaderError, StoragePlugin, Writer, WriterError
-from rosbags.rosbag2 import Reader
+from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 
 from ..cli import USAGE_STATUS
 from .typestore import typestore

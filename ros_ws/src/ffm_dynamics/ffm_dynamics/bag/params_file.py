@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The dynamics node's parameters read from a ROS 2 parameter file, without a node.
 
 ``ffm-analyze`` must compute what the node computes: it reads the same YAML file the node is

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``ffm-record``: write what is heard on some topics into a new bag, like ``ros2 bag record``.
 
     ffm-record OUT --topics T [T ...] [--storage mcap|sqlite3] [--duration S]

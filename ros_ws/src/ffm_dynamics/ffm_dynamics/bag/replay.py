@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """``ffm-replay``: publish a bag's messages with their original timing, like ``ros2 bag play``.
 
     ffm-replay BAG [--rate R] [--topics T [T ...]] [--loop]

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The ``rosbags`` type store of ROS 2 Jazzy plus this project's own messages.
 
 ``ffm_dynamics_msgs`` is registered from the ``.msg`` files its installed package ships
@@ -9,7 +10,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
-from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 __all__ = ['MSG_PACKAGES', 'typestore']
 

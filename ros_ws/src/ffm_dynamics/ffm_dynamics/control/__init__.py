@@ -1,8 +1,17 @@
 # SPDX-License-Identifier: Apache-2.0
 """Coordinated control of base attitude and end effector on the reduced dynamics (no ROS)."""
 
-from .law import (Command, Gains, ReducedState, Target, attitude_error, coordinated_law, energy,
-                  potential, rotation_from_quaternion)
+from .law import (
+                  Command,
+                  Gains,
+                  ReducedState,
+                  Target,
+                  attitude_error,
+                  coordinated_law,
+                  energy,
+                  potential,
+                  rotation_from_quaternion,
+)
 from .reference import circle_reference
 
 __all__ = ['Command', 'Gains', 'ReducedState', 'Target', 'attitude_error', 'circle_reference',

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The coupled dynamics core: NumPy, SciPy, Pinocchio and the compiled tick only (no ROS).
 
 The tick is the extension module ``ffm_dynamics_core_cpp`` (C++ against Pinocchio);
@@ -12,10 +13,16 @@ Typical use::
     print(tick.sigma_g, tick.tier.name)
 """
 
-from .dynamics import DynamicsCore, SUGGESTED_THRESHOLDS, Tick
-from .errors import (InvalidStateError, ParameterError, RobotConfigError, UnknownFrameError,
-                     UnknownJointError, UnknownRobotError)
-from .robot import load_robot, RobotDescription, ROBOTS
+from .dynamics import SUGGESTED_THRESHOLDS, DynamicsCore, Tick
+from .errors import (
+                     InvalidStateError,
+                     ParameterError,
+                     RobotConfigError,
+                     UnknownFrameError,
+                     UnknownJointError,
+                     UnknownRobotError,
+)
+from .robot import ROBOTS, RobotDescription, load_robot
 from .state import QUATERNION_NORM_TOLERANCE, state_from_ros
 from .tiers import Tier
 

@@ -9,6 +9,7 @@ formulas and edge cases are those of the NumPy reference
 """
 
 import pinocchio  # noqa: F401  (registers pinocchio.Model with Boost.Python before the tick)
+
 from ffm_dynamics_core_cpp import CompiledTick
 
 from .errors import ParameterError

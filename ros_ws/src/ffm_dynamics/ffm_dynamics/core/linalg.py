@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Small dense SVDs and inverses through LAPACK directly (``dgesvd``, falling back to ``dgesdd``).
 
 For the 6 x 7 and 12 x 13 matrices of a tick, ``dgesvd`` is the faster routine and NumPy's

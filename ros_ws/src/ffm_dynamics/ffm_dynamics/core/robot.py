@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Loading a free-floating robot: an arm on a free-flyer base, as a Pinocchio model.
 
 The base body is the URDF's root link, attached to the world through a
@@ -9,10 +10,10 @@ conventions (see :mod:`ffm_dynamics.core.state`). Only kinematics and inertias a
 geometry and no meshes are loaded. SI units throughout (REP 103).
 """
 
-from dataclasses import dataclass
 import importlib.metadata
-from pathlib import Path
 import xml.etree.ElementTree as ElementTree
+from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin

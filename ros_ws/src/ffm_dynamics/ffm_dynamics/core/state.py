@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """Robot state: ROS fields to Pinocchio's free-flyer ``(q, v)``, and input validation.
 
 Conventions (REP 103, SI units):

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The result of one tick of :class:`~ffm_dynamics.core.dynamics.DynamicsCore`."""
 
 from dataclasses import dataclass

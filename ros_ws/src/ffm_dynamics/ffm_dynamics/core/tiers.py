@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The three tiers of the damped inverse of J_oplus, their thresholds and the tier choice.
 
 Thresholds compare against ``sigma_G = sigma_min(Gamma)`` (dimension of Gamma's singular
@@ -5,10 +6,10 @@ values: metres and radians mixed, so robot- and base-dependent). ``lambda_j`` is
 Tikhonov damping of the damped tier, in the units of J_oplus's singular values.
 """
 
-from dataclasses import dataclass
 import enum
 import math
 import numbers
+from dataclasses import dataclass
 
 from .errors import ParameterError
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """MuJoCo simulation of a free-flying robot (no ROS): model, stepping, scripted motion.
 
 Typical use::
@@ -12,10 +13,15 @@ Typical use::
     q, v = sim.state()  # Pinocchio's free-flyer conventions
 """
 
-from .mjcf import build_mujoco, mjcf_from_model, MjRobot
+from .mjcf import MjRobot, build_mujoco, mjcf_from_model
 from .simulator import Simulator
-from .trajectory import (ComputedTorqueTracker, HOME_CONFIGURATIONS, plan_pass, SingularityPass,
-                         turning_depth)
+from .trajectory import (
+                         HOME_CONFIGURATIONS,
+                         ComputedTorqueTracker,
+                         SingularityPass,
+                         plan_pass,
+                         turning_depth,
+)
 
 __all__ = [
     'ComputedTorqueTracker', 'HOME_CONFIGURATIONS', 'MjRobot', 'Simulator', 'SingularityPass',

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The MuJoCo model of a free-flying robot, generated from its Pinocchio model.
 
 The simulator must run exactly the robot the dynamics node loads, so the MJCF is written from

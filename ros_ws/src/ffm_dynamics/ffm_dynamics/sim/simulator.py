@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """MuJoCo simulation of a free-flying robot, with its state in Pinocchio's conventions.
 
 State exchanged with callers (REP 103, SI units), as in :mod:`ffm_dynamics.core.state`:

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The scripted arm motion of the simulator and the torque tracker that follows it.
 
 The motion runs along a straight line in joint space from a ``home`` configuration toward a
@@ -14,8 +15,8 @@ period crosses the exact, damped and frozen tiers and comes back, without touchi
 singularity. Joint positions are in rad (revolute) or m (prismatic), time in s.
 """
 
-from dataclasses import dataclass
 import math
+from dataclasses import dataclass
 
 import numpy as np
 
