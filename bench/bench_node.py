@@ -62,10 +62,8 @@ from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
-# [s] of load before the measured window. Some 1.5 s after the load's first message, Fast DDS
-# now and then holds deliveries for a third of a second, once (5 times in some 70 runs; at
-# 1.3 to 1.7 s where timed, never later; perhaps its SHM port health check, eProsima/Fast-DDS
-# issue 6535, by the 333 ms): a start-up transient, which the window is to leave out.
+# [s] of load before the measured window: it leaves out Fast DDS's occasional start-up hold of
+# deliveries, 1.3 to 1.7 s after the load's first message (docs/benchmarks.md).
 WARMUP = 3.0
 LINGER = 1.0  # [s] the load stays after its last message
 # [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the

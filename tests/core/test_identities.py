@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Each identity of coupled-dynamics-core.md, checked against Pinocchio and physics.
+"""Each identity of docs/theory.md, checked against Pinocchio and physics.
 
 Every test runs over ``N_CONFIGS`` states from a fixed seed for each robot and base. The
 reference is always Pinocchio (centerOfMass, jacobianCenterOfMass, getFrameVelocity,
@@ -200,7 +200,7 @@ def _derivative(ticks_, field, h):
 
 # Fourth-order central differences with h = 1e-4: truncation ~ h^4 |f^(5)| / 30 and round-off
 # ~ eps |f| / h ~ 1e-12 relative. The ruler's derivatives grow like powers of 1/sigma near a
-# singularity (the samples reach sigma_min(J_oplus) ~ 1e-3), so the seed document's 1e-8
+# singularity (the samples reach sigma_min(J_oplus) ~ 1e-3), so theory.md's 1e-8
 # applies away from singularities (sigma_min(J_oplus) >= 0.02) and 1e-6 over all samples.
 FD_STEP = 1e-4
 

@@ -67,9 +67,8 @@ __all__ = ['DynamicsNode', 'main']
 
 # High-rate state inputs: best effort matches reliable and best-effort publishers alike. A
 # depth of 500 keeps every input of a 0.5 s gap at 1 kHz, so that no tick is lost to a stall
-# of the node (a loaded two-core machine sees stalls of 50 ms) or to Fast DDS holding
-# deliveries for 333 ms after start-up and then handing them over at once (seen here; with a
-# depth of 50 it cost a replay 32 inputs); only a longer one drops the oldest inputs.
+# of the node or to Fast DDS holding deliveries for a third of a second after start-up and
+# then handing them over at once (docs/benchmarks.md); only a longer gap drops the oldest.
 INPUT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Outputs: reliable, so recorders and controllers see every tick; a depth of 100 lets a
