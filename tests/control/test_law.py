@@ -18,6 +18,7 @@ from ffm_dynamics.control import (
 )
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot
 from ffm_dynamics.sim import HOME_CONFIGURATIONS, Simulator
+from helpers.mujoco_physics import momentum
 
 GAINS = Gains(k_base=100.0, d_base=100.0, k_position=400.0, d_position=60.0,
               k_orientation=10.0, d_orientation=2.0, d_zeta=1.0)
@@ -161,7 +162,7 @@ def _run(robot, target_at, feed_forward, seconds, period=0.005):
         command = coordinated_law(state, target, GAINS, feed_forward=feed_forward,
                                   effort_limit=robot.model.effortLimit[6:],
                                   base_torque_limit=50.0)
-        out.append((energy(state, target, GAINS), command, sim.momentum()[0]))
+        out.append((energy(state, target, GAINS), command, momentum(sim)[0]))
         sim.apply(command.joint_torques, command.base_torque)
         sim.step(round(period / sim.timestep))
     return out

@@ -7,6 +7,7 @@ import pytest
 
 from ffm_dynamics.sim import HOME_CONFIGURATIONS, Simulator
 from ffm_dynamics.sim.commands import CommandError, CommandHold
+from helpers.mujoco_physics import com_velocity, momentum
 
 JOINTS = ('a', 'b', 'c')
 MS = 1_000_000
@@ -95,7 +96,7 @@ def test_a_base_torque_changes_angular_momentum_at_r_wb_tau_and_no_linear_moment
         sim.step()
         r_after = _rotation(sim.state()[0])
         expected += 0.5 * (r_before + r_after) @ tau_b * sim.timestep
-    linear, angular = sim.momentum()
+    linear, angular = momentum(sim)
     # Trapezoid rule over the rotation: error ~ (w dt)^2 / 12 per step, w ~ 0.005 rad/s.
     np.testing.assert_allclose(angular, expected, rtol=1e-6, atol=1e-9)
     np.testing.assert_allclose(linear, 0.0, atol=1e-12)
@@ -108,7 +109,7 @@ def test_joint_torques_are_internal_momentum_stays_zero(panda_bus):
     sim = _tilted(Simulator(panda_bus))
     sim.apply(np.linspace(-0.2, 0.2, sim.n), np.zeros(3))
     sim.step(200)
-    linear, angular = sim.momentum()
+    linear, angular = momentum(sim)
     _, v = sim.state()
     assert np.abs(v[6:]).max() > 0.1  # the arm did move
     np.testing.assert_allclose(linear, 0.0, atol=1e-11)
@@ -126,7 +127,7 @@ def test_reset_gives_the_com_velocity_asked_and_no_angular_momentum(panda_bus):
     quat = np.array([0.1, 0.2, 0.3, 0.9])
     sim.reset(HOME_CONFIGURATIONS['panda'], base_quaternion_xyzw=quat / np.linalg.norm(quat),
               com_velocity=v_c)
-    linear, angular = sim.momentum()
-    np.testing.assert_allclose(sim.com_velocity(), v_c, rtol=1e-12)
+    linear, angular = momentum(sim)
+    np.testing.assert_allclose(com_velocity(sim), v_c, rtol=1e-12)
     np.testing.assert_allclose(linear, sim.total_mass() * v_c, rtol=1e-12)
     np.testing.assert_allclose(angular, 0.0, atol=1e-12)

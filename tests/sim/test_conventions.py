@@ -21,6 +21,7 @@ import pytest
 
 from ffm_dynamics.core import DynamicsCore, load_robot
 from ffm_dynamics.sim import Simulator, build_mujoco
+from helpers.mujoco_physics import com, com_velocity, mass_matrix
 
 REL = 1e-9
 
@@ -88,7 +89,7 @@ def test_mass_matrix_matches_crba(setup, random_states):
     worst = 0.0
     for q, v in random_states(robot.model, 100, seed=5):
         sim.set_state(q, v)
-        worst = max(worst, rel_err(sim.mass_matrix(), pin.crba(robot.model, data, q)))
+        worst = max(worst, rel_err(mass_matrix(sim), pin.crba(robot.model, data, q)))
     assert worst < REL, worst
 
 
@@ -98,8 +99,8 @@ def test_com_and_com_velocity_match_pinocchio(setup, random_states):
         sim.set_state(q, v)
         pin.centerOfMass(robot.model, data, q, v)
         # Absolute scale: positions ~1 m and speeds ~1 m/s, so relative to max(1, |x|).
-        assert np.max(np.abs(sim.com() - data.com[0])) < REL * max(1.0, np.abs(data.com[0]).max())
-        assert np.max(np.abs(sim.com_velocity() - data.vcom[0])) < REL * max(
+        assert np.max(np.abs(com(sim) - data.com[0])) < REL * max(1.0, np.abs(data.com[0]).max())
+        assert np.max(np.abs(com_velocity(sim) - data.vcom[0])) < REL * max(
             1.0, np.abs(data.vcom[0]).max())
         assert abs(sim.total_mass() - data.mass[0]) < REL * data.mass[0]
 
@@ -146,9 +147,9 @@ def test_inertias_mujoco_rejects_are_simulated_exactly(random_states):
     data = robot.model.createData()
     for q, v in random_states(robot.model, 50, seed=7):
         sim.set_state(q, v)
-        assert rel_err(sim.mass_matrix(), pin.crba(robot.model, data, q)) < REL
+        assert rel_err(mass_matrix(sim), pin.crba(robot.model, data, q)) < REL
         pin.centerOfMass(robot.model, data, q, v)
-        assert np.max(np.abs(sim.com() - data.com[0])) < REL * max(1.0, np.abs(data.com[0]).max())
+        assert np.max(np.abs(com(sim) - data.com[0])) < REL * max(1.0, np.abs(data.com[0]).max())
 
 
 def test_mass_matrix_com_and_com_velocity_match_the_core(setup, random_states):
@@ -159,9 +160,9 @@ def test_mass_matrix_com_and_com_velocity_match_the_core(setup, random_states):
         sim.set_state(q, v)
         tick = core.step(q, v)
         rotation = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-        com = q[0:3] + rotation @ tick.p_bc
-        assert rel_err(sim.mass_matrix(), tick.m) < REL
-        assert np.max(np.abs(sim.com() - com)) < REL * max(1.0, np.abs(com).max())
-        assert np.max(np.abs(sim.com_velocity() - tick.v_c)) < REL * max(
+        core_com = q[0:3] + rotation @ tick.p_bc
+        assert rel_err(mass_matrix(sim), tick.m) < REL
+        assert np.max(np.abs(com(sim) - core_com)) < REL * max(1.0, np.abs(core_com).max())
+        assert np.max(np.abs(com_velocity(sim) - tick.v_c)) < REL * max(
             1.0, np.abs(tick.v_c).max())
         assert abs(sim.total_mass() - tick.mass) < REL * tick.mass

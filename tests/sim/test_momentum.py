@@ -10,6 +10,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffm_dynamics.sim import ComputedTorqueTracker, Simulator, plan_pass
+from helpers.mujoco_physics import momentum
 
 # The figure, absolute [kg m/s, kg m^2/s]. For scale: the base's own linear momentum in
 # the 5 s run reaches ~4 kg m/s (the parts move, their sum does not) and the observed drift is
@@ -35,7 +36,7 @@ def test_reset_gives_zero_momentum_for_any_arm_velocity(any_robot):
         linear, angular = pinocchio_momentum(any_robot, q, v)
         # One 6x6 solve on a well-conditioned block: round-off only.
         assert np.abs(linear).max() < 1e-12 and np.abs(angular).max() < 1e-12
-        mj_linear, mj_angular = sim.momentum()
+        mj_linear, mj_angular = momentum(sim)
         assert np.abs(mj_linear).max() < 1e-12 and np.abs(mj_angular).max() < 1e-12
 
 
@@ -51,7 +52,7 @@ def test_momentum_stays_zero_over_5_s_with_the_tracker_active(panda_bus):
     while sim.time < 5.0 - 1e-9:
         sim.step(10)
         q, v = sim.state()
-        for value in (*pinocchio_momentum(panda_bus, q, v), *sim.momentum()):
+        for value in (*pinocchio_momentum(panda_bus, q, v), *momentum(sim)):
             worst = max(worst, np.abs(value).max())
         largest_torque = max(largest_torque, np.abs(sim.effort).max())
         largest_base_momentum = max(

@@ -168,49 +168,6 @@ class Simulator:
                 self.data.qfrc_applied[self.mj.dof_adr] = self.effort
             mujoco.mj_step(self.model, self.data)
 
-    def _velocity_transform(self):
-        """``T`` with ``v_mj = T v_pin``, ordered as Pinocchio's velocity (6+n)x(6+n)."""
-        quat_wxyz = self.data.qpos[3:7] / np.linalg.norm(self.data.qpos[3:7])
-        transform = np.eye(6 + self.n)
-        transform[0:3, 0:3] = _quat_wxyz_to_matrix(quat_wxyz)
-        return transform
-
-    def mass_matrix(self):
-        """Joint-space inertia in Pinocchio's velocity coordinates, (6+n)x(6+n) [SI].
-
-        ``M_pin = T^T M_mj T``, with ``M_mj`` from ``mj_fullM`` reordered to Pinocchio's
-        velocity order and ``T`` the map of the module docstring.
-        """
-        mujoco.mj_forward(self.model, self.data)
-        mujoco.mj_fullM(self.model, self.data, self._full_m)
-        order = np.empty(6 + self.n, dtype=int)
-        order[0:6] = np.arange(6)
-        order[self.mj.pin_idx_v] = self.mj.dof_adr
-        transform = self._velocity_transform()
-        return transform.T @ self._full_m[np.ix_(order, order)] @ transform
-
-    def _subtree(self):
-        """Run MuJoCo's forward pass and subtree velocities at the current state."""
-        mujoco.mj_forward(self.model, self.data)
-        mujoco.mj_subtreeVel(self.model, self.data)
-
     def total_mass(self):
         """Total mass of the robot [kg]."""
         return float(self.model.body_subtreemass[self.mj.base_body])
-
-    def com(self):
-        """System centre of mass in the world frame [m] (MuJoCo's ``subtree_com``)."""
-        self._subtree()
-        return self.data.subtree_com[self.mj.base_body].copy()
-
-    def com_velocity(self):
-        """System CoM velocity in the world frame [m/s] (MuJoCo's ``subtree_linvel``)."""
-        self._subtree()
-        return self.data.subtree_linvel[self.mj.base_body].copy()
-
-    def momentum(self):
-        """Return (linear [kg m/s], angular about the CoM [kg m^2/s]), both world frame."""
-        self._subtree()
-        body = self.mj.base_body
-        linear = self.total_mass() * self.data.subtree_linvel[body]
-        return linear, self.data.subtree_angmom[body].copy()
