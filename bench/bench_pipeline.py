@@ -32,8 +32,12 @@ from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'tests'))  # the message fillers, the writer's reference
 
-from helpers.output_messages import (fill_conditioning, fill_reduced_dynamics,  # noqa: E402
-                                     fill_self_motion, new_outputs)
+from helpers.output_messages import (  # noqa: E402
+    fill_conditioning,
+    fill_reduced_dynamics,
+    fill_self_motion,
+    new_outputs,
+)
 
 CONFIG = ROOT / 'config' / 'ffm_dynamics.yaml'
 RESULTS = Path(__file__).resolve().parent / 'results' / 'pipeline.json'

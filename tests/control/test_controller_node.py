@@ -10,12 +10,12 @@ import pytest
 
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
 
-from ffm_dynamics_msgs.msg import ReducedDynamics, SelfMotion  # noqa: E402
 from rclpy.serialization import deserialize_message  # noqa: E402
 
 from ffm_dynamics.cdr_out import OutputWriter  # noqa: E402
 from ffm_dynamics.controller_node import reduced_state  # noqa: E402
-from ffm_dynamics.core import DynamicsCore, load_robot, SUGGESTED_THRESHOLDS  # noqa: E402
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot  # noqa: E402
+from ffm_dynamics_msgs.msg import ReducedDynamics, SelfMotion  # noqa: E402
 
 
 @pytest.mark.parametrize('param, named', [

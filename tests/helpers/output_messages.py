@@ -9,9 +9,9 @@ element. Generalized vectors are ordered ``[base linear (3), base angular (3), a
 
 import numpy as np
 import pinocchio as pin
-from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
 from ffm_dynamics.stamps import doubles
+from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
 __all__ = ['fill_conditioning', 'fill_reduced_dynamics', 'fill_self_motion', 'new_outputs']
 

@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The node, as its own process over DDS, publishes exactly the core's Tick on the same inputs."""
 
 import numpy as np
@@ -9,7 +10,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.core import DynamicsCore, load_robot, state_from_ros
-
 from helpers.node_driver import CONFIG, PROBE_Q, PROBE_V, NodeDriver
 from helpers.robot_io import joint_state, odometry, random_states
 
@@ -106,7 +106,7 @@ def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
 
 
 def test_six_joint_arm_outputs_over_dds():
-    """n = 6: the self-motion arrays go out empty, everything else as the core's tick."""
+    """For n = 6, the self-motion arrays go out empty, everything else as the core's tick."""
     robot, core = _config_core("ur5")
     probe_q = np.array([0, 0, 0, 0, 0, 0, 1, 0, -1.5, 1.5, 0, 0.8, 0], dtype=float)
     driver = NodeDriver("-p", "robot:=ur5", probe=(robot.joint_names, probe_q, np.zeros(12)))

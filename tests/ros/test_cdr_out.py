@@ -14,16 +14,19 @@ import sys
 import numpy as np
 import pinocchio as pin
 import pytest
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 from rclpy.serialization import deserialize_message
 
 from ffm_dynamics.bag.typestore import typestore
 from ffm_dynamics.cdr_out import OutputWriter
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
 from ffm_dynamics.stamps import stamp_from_ns
-
-from helpers.output_messages import (fill_conditioning, fill_reduced_dynamics, fill_self_motion,
-                                     new_outputs)
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+from helpers.output_messages import (
+    fill_conditioning,
+    fill_reduced_dynamics,
+    fill_self_motion,
+    new_outputs,
+)
 
 OUTPUTS = ('conditioning', 'self_motion', 'reduced_dynamics')
 TYPES = {'conditioning': Conditioning, 'self_motion': SelfMotion,
@@ -120,7 +123,7 @@ def test_written_bytes_decode_to_the_filled_messages(key, tier, byte_order):
 
 
 def test_n6_self_motion_arrays_are_empty_sequences():
-    """n = 6: n_hat, k_hat and z_a are written as sequences of length 0, with no padding."""
+    """For n = 6, n_hat, k_hat and z_a are written as sequences of length 0, no padding."""
     robot, ticks, _ = CASES['n6']
     writer = OutputWriter(robot.joint_names, 'base')
     msg = deserialize_message(writer.self_motion(ticks[Tier.EXACT], 5), SelfMotion)

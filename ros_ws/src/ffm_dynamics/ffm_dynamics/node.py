@@ -1,3 +1,4 @@
+# SPDX-License-Identifier: Apache-2.0
 """The reduced-dynamics node: joint and base states in, the core's Tick out on typed topics.
 
 Inputs (relative names, remappable), best effort so that both reliable and best-effort
@@ -35,33 +36,40 @@ from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
-from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy)
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 from visualization_msgs.msg import MarkerArray
 
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+
+from . import stopping
 from .cdr_out import OutputWriter
+from .core import DynamicsCore
+from .core.tiers import Thresholds
 from .diagnostics import diagnostic_array
 from .health import Health
 from .markers import build_markers
+from .params import (
+    DYNAMICS_NODE_PARAMETERS,
+    THRESHOLD_NAMES,
+    DynamicsParameters,
+    ParameterError,
+    check_changes,
+    declare,
+    dynamics_core,
+)
+from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .robot_description import DescriptionSubscription
 from .session import Rejected, Served, Session, Waiting
-from .stamps import stamp_from_ns
-from . import stopping
-from .realtime import request_cpu_dma_latency, set_fifo_priority
 from .spin import serve
-from .core import DynamicsCore
-from .core.tiers import Thresholds
-from .params import (DYNAMICS_NODE_PARAMETERS, THRESHOLD_NAMES, DynamicsParameters,
-                     ParameterError, check_changes, declare, dynamics_core)
-from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+from .stamps import stamp_from_ns
 
 __all__ = ['DynamicsNode', 'main']
 
 # High-rate state inputs: best effort matches reliable and best-effort publishers alike. A
 # depth of 500 keeps every input of a 0.5 s gap at 1 kHz, so that no tick is lost to a stall
-# of the node (a loaded two-core machine sees stalls of 50 ms) or to Fast DDS holding
-# deliveries for 333 ms after start-up and then handing them over at once (seen here; with a
-# depth of 50 it cost a replay 32 inputs); only a longer one drops the oldest inputs.
+# of the node or to Fast DDS holding deliveries for a third of a second after start-up and
+# then handing them over at once (docs/benchmarks.md); only a longer gap drops the oldest.
 INPUT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Outputs: reliable, so recorders and controllers see every tick; a depth of 100 lets a
