@@ -17,7 +17,8 @@ unusable one is refused with its reason in the log and ``/diagnostics``.
 
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
-used; ``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
+used and published as the CDR bytes :mod:`ffm_dynamics.cdr_out` writes from the tick;
+``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
 :mod:`ffm_dynamics.markers`) at ``markers_rate`` while subscribed. All numbers are the core's
 (:mod:`ffm_dynamics.core`): the node is DDS glue around :class:`ffm_dynamics.session.Session`
 (shared with ``ffm-analyze``), which pairs, validates, ticks and counts; in the default tick
@@ -42,12 +43,12 @@ from visualization_msgs.msg import MarkerArray
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 from . import stopping
+from .cdr_out import OutputWriter
 from .core import DynamicsCore
 from .core.tiers import Thresholds
 from .diagnostics import diagnostic_array
 from .health import Health
 from .markers import build_markers
-from .outputs import fill_conditioning, fill_reduced_dynamics, fill_self_motion, new_outputs
 from .params import (
     DYNAMICS_NODE_PARAMETERS,
     THRESHOLD_NAMES,
@@ -94,7 +95,7 @@ class DynamicsNode(Node):
         self.params = DynamicsParameters.from_values(self._values)
         Thresholds.validated(**self.params.thresholds)
         self.robot = self.core = self.session = self._last_served = None
-        self._outputs = ()
+        self._outputs = None
         self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
         self._description = None
@@ -145,8 +146,7 @@ class DynamicsNode(Node):
             decimation=self.params.reduced_dynamics_decimation,
             tick_mode=self.params.tick_mode, health=self.health)
         self.health.waiting_for = 'base_state'
-        self._outputs = new_outputs(robot.joint_names, robot.base_frame,
-                                    self.params.world_frame)
+        self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
         self._last_served = None
         self.get_logger().info(
             f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
@@ -208,15 +208,14 @@ class DynamicsNode(Node):
                                       throttle_duration_sec=LOG_THROTTLE)
 
     def _publish(self, served: Served):
-        conditioning, self_motion, reduced = self._outputs
-        tick, stamp = served.tick, stamp_from_ns(served.stamp_ns)
-        self._pub_conditioning.publish(fill_conditioning(conditioning, tick, stamp))
-        self._pub_self_motion.publish(fill_self_motion(self_motion, tick, stamp))
-        # The largest message (about 8 kB): filled and serialised only for a listener.
+        """Publish the tick's outputs as CDR bytes written from its arrays (no messages)."""
+        outputs, tick, stamp_ns = self._outputs, served.tick, served.stamp_ns
+        self._pub_conditioning.publish(outputs.conditioning(tick, stamp_ns))
+        self._pub_self_motion.publish(outputs.self_motion(tick, stamp_ns))
+        # The largest message (about 7 kB): written only for a listener.
         if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
-            reduced.header.frame_id = served.world_frame
-            self._pub_reduced.publish(fill_reduced_dynamics(reduced, tick, stamp,
-                                                            served.q_base, served.v_base))
+            self._pub_reduced.publish(outputs.reduced_dynamics(
+                tick, stamp_ns, served.world_frame, served.q_base, served.v_base))
         self._last_served = served
         self.health.published()
 
