@@ -17,6 +17,8 @@ with a margin of 3 beyond kappa = 10, and ROUND_OFF (10x the largest difference 
 """
 
 import dataclasses
+import gc
+import weakref
 
 import numpy as np
 import pinocchio as pin
@@ -156,3 +158,26 @@ def test_dgesvd_failure_falls_back_to_dgesdd():
     tick = core.step(q, v)
     assert installed.failed == 2  # the SVDs of J_oplus and of Gamma
     _assert_ticks_match(tick, expected, v)  # another SVD routine: agreement to round-off
+
+
+@pytest.mark.parametrize('name', ['panda', 'ur5'])
+def test_a_tick_s_arrays_live_only_as_long_as_their_holders(name):
+    """Every array a tick returns is freed once no tick and no core holds it: the compiled
+    tick owns no reference it does not give back (a leak of one per tick grew a node by
+    1 kB per joint state). Exact, damped and frozen ticks, whose inverse and basis the core
+    keeps for a later freeze."""
+    q, v = states(name, 'bus')[0]
+    core = DynamicsCore(robot(name, 'bus'), **SUGGESTED_THRESHOLDS[name])
+    refs = []
+    for thresholds in ({'sigma_c2': 1e-9, 'sigma_c3': 0.0}, {'sigma_c2': 1e3, 'sigma_c3': 0.0},
+                       {'sigma_c2': 1e3, 'sigma_c3': 1e2}):
+        core.set_thresholds(**thresholds)
+        tick = core.step(q, v)
+        refs += [weakref.ref(value) for value in vars(tick).values()
+                 if isinstance(value, np.ndarray) and value.size]
+        del tick
+    assert {core.step(q, v).tier for _ in range(2)} == {Tier.FROZEN}
+    del core
+    gc.collect()
+    alive = [ref() for ref in refs if ref() is not None]
+    assert not alive, f'{len(alive)} of {len(refs)} arrays outlive their tick and core'

@@ -612,9 +612,10 @@ private:
     if (frozen) {
       put_shared(d, i++, freeze_j_inv_obj_.get());
     } else {
+      // The dict takes the new array's reference; remember_inverse takes one of its own.
       PyObject * j_inv = matrix_to_numpy(j_inv_);
-      put_shared(d, i++, j_inv);
       remember_inverse(j_inv);
+      put(d, i++, j_inv);
     }
     put(d, i++, matrix_to_numpy(gamma_ext_.topRows(12)));
     put(d, i++, matrix_to_numpy(gamma_ext_dot_.topRows(12)));
@@ -642,12 +643,12 @@ private:
     } else {
       PyObject * arrays[3] = {
         vector_to_numpy(n_hat_), vector_to_numpy(k_hat_), vector_to_numpy(z_a_)};
+      remember_basis(arrays);  // its own references: the dict takes the new arrays'
       for (PyObject * arr : arrays) {
-        put_shared(d, i++, arr);
+        put(d, i++, arr);
       }
       n_prev_ = n_hat_;
       has_n_prev_ = true;
-      remember_basis(arrays);
     }
     put(d, i++, PyFloat_FromDouble(mu_k));
     put(d, i++, PyFloat_FromDouble(alpha));
