@@ -220,12 +220,12 @@ class DynamicsNode(Node):
         self.health.published()
 
     def _publish_markers(self):
-        """``~/markers`` of the latest tick at the latest base pose, built only for a
-        listener (RViz)."""
+        """``~/markers`` of the latest tick at the base pose it was computed with, built only
+        for a listener (RViz)."""
         served = self._last_served
         if served is None or not self._pub_markers.get_subscription_count():
             return
-        q_base = self.session.pairing.bases[-1][1]
+        q_base = served.q_base
         self._pub_markers.publish(build_markers(served.tick, q_base[0:3], q_base[3:7],
                                                 served.world_frame,
                                                 stamp_from_ns(served.stamp_ns)))

@@ -9,6 +9,7 @@ formulas and edge cases are those of the NumPy reference
 """
 
 import pinocchio  # noqa: F401  (registers pinocchio.Model with Boost.Python before the tick)
+from numpy.typing import ArrayLike
 
 from ffm_dynamics_core_cpp import CompiledTick
 
@@ -69,7 +70,7 @@ class DynamicsCore:
         """Forget the history: the next tick behaves as the first."""
         self._tick.reset()
 
-    def step(self, q, v) -> Tick:
+    def step(self, q: ArrayLike, v: ArrayLike) -> Tick:
         """One tick at configuration ``q`` (7+n) and velocity ``v`` (6+n); returns a Tick.
 
         Raises :class:`~ffm_dynamics.core.errors.InvalidStateError` for unusable input.

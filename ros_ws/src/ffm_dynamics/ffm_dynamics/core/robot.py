@@ -12,6 +12,7 @@ geometry and no meshes are loaded. SI units throughout (REP 103).
 
 import importlib.metadata
 import xml.etree.ElementTree as ElementTree
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -58,12 +59,12 @@ class RobotDescription:
     source: str
 
     @property
-    def n(self):
+    def n(self) -> int:
         """Number of arm joints (the arm's degrees of freedom)."""
         return len(self.joint_names)
 
     @property
-    def base_frame(self):
+    def base_frame(self) -> str:
         """Name of the base body's frame (the URDF's root link once a fixed anchor is dropped),
         the frame of the base twist."""
         return next(f.name for f in self.model.frames
@@ -201,8 +202,12 @@ def _override_base(model, base_mass, base_com, base_inertia):
     model.inertias[1] = pin.Inertia(mass, com, inertia)
 
 
-def load_robot(name=None, *, urdf_path=None, urdf_string=None, ee_frame=None,
-               locked_joints=None, base_mass=None, base_com=None, base_inertia=None):
+def load_robot(name: str | None = None, *, urdf_path: str | Path | None = None,
+               urdf_string: str | None = None, ee_frame: str | None = None,
+               locked_joints: Sequence[str] | None = None, base_mass: float | None = None,
+               base_com: Sequence[float] | None = None,
+               base_inertia: Sequence[float] | Sequence[Sequence[float]] | None = None
+               ) -> 'RobotDescription':
     """Load a robot on a free-flying base.
 
     Exactly one source: ``name`` (a key of :data:`ROBOTS`), ``urdf_path`` (a URDF file) or

@@ -22,6 +22,7 @@ reason 'range': the outputs are linear in velocity, and far beyond it a product 
 import math
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .errors import InvalidStateError
 
@@ -63,8 +64,9 @@ def _unit_quaternion(quat, name, norm2):
     quat /= norm
 
 
-def state_from_ros(base_position, base_quaternion_xyzw, base_twist_in_base, joint_positions,
-                   joint_velocities):
+def state_from_ros(base_position: ArrayLike, base_quaternion_xyzw: ArrayLike,
+                   base_twist_in_base: ArrayLike, joint_positions: ArrayLike,
+                   joint_velocities: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """Assemble Pinocchio's ``(q, v)`` from ROS-style fields.
 
     ``base_position`` (3) [m] in the world frame; ``base_quaternion_xyzw`` (4) ``R_wb``;
@@ -91,7 +93,8 @@ def state_from_ros(base_position, base_quaternion_xyzw, base_twist_in_base, join
     return q, v
 
 
-def validate_state(q, v, nq, nv):
+def validate_state(q: ArrayLike, v: ArrayLike, nq: int,
+                   nv: int) -> tuple[np.ndarray, np.ndarray]:
     """Check Pinocchio ``(q, v)`` for a model of sizes ``nq``, ``nv``.
 
     Returns float64 arrays (a copy of ``q`` with its quaternion normalised when its squared

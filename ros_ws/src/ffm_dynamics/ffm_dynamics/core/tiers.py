@@ -62,7 +62,8 @@ class Thresholds:
     hysteresis: float
 
     @classmethod
-    def validated(cls, sigma_c2, sigma_c3, lambda_j, hysteresis):
+    def validated(cls, sigma_c2: float, sigma_c3: float, lambda_j: float,
+                  hysteresis: float) -> 'Thresholds':
         """Check ranges; raise :class:`ParameterError` naming the parameter and the rule."""
         c3 = _number('sigma_c3', sigma_c3, 'a finite number >= 0')
         if c3 < 0.0:
@@ -96,7 +97,7 @@ def _raw_tier(sigma, th):
     return Tier.FROZEN
 
 
-def select_tier(sigma_g, previous, th):
+def select_tier(sigma_g: float, previous: 'Tier | None', th: Thresholds) -> Tier:
     """The tier for ``sigma_g`` given the previous tick's tier (``None`` on the first tick).
 
     Moving to a worse tier happens as soon as ``sigma_g`` crosses a threshold; moving back to
