@@ -20,6 +20,7 @@ from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
 
+from .control.law import rotation_from_quaternion
 from .core import Tick, Tier
 
 __all__ = ['COM_DIAMETER', 'NAMESPACE', 'TIER_COLOURS', 'build_markers', 'com_position',
@@ -36,14 +37,6 @@ TEXT_HEIGHT = 0.05  # [m] of a capital letter
 # Smallest drawn radius [m]: a zero scale makes RViz drop the marker, and a singular axis
 # should show as flat, not vanish.
 MIN_RADIUS = 1e-4
-
-
-def _rotation_matrix(quaternion_xyzw) -> np.ndarray:
-    x, y, z, w = np.asarray(quaternion_xyzw, dtype=float) / np.linalg.norm(quaternion_xyzw)
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
 
 
 def _quaternion(rotation) -> tuple:
@@ -67,7 +60,7 @@ def _quaternion(rotation) -> tuple:
 
 def com_position(tick: Tick, base_position, base_quaternion) -> np.ndarray:
     """(3,) system CoM in the world [m] from the base pose (position [m], quaternion xyzw)."""
-    return np.asarray(base_position, float) + _rotation_matrix(base_quaternion).dot(tick.p_bc)
+    return np.asarray(base_position, float) + rotation_from_quaternion(base_quaternion).dot(tick.p_bc)
 
 
 def velocity_ellipsoid(tick: Tick) -> tuple:
