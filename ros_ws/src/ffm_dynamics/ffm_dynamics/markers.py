@@ -60,7 +60,8 @@ def _quaternion(rotation) -> tuple:
 
 def com_position(tick: Tick, base_position, base_quaternion) -> np.ndarray:
     """(3,) system CoM in the world [m] from the base pose (position [m], quaternion xyzw)."""
-    return np.asarray(base_position, float) + rotation_from_quaternion(base_quaternion).dot(tick.p_bc)
+    rotation = rotation_from_quaternion(base_quaternion)
+    return np.asarray(base_position, float) + rotation.dot(tick.p_bc)
 
 
 def velocity_ellipsoid(tick: Tick) -> tuple:
