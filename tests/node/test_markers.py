@@ -9,7 +9,7 @@ from builtin_interfaces.msg import Time
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
-from ffm_dynamics.markers import TIER_COLOURS, build_markers
+from ffm_dynamics.markers import SELF_MOTION_SECONDS, TIER_COLOURS, Elbow, build_markers
 from helpers.node_driver import PROBE_Q, PROBE_V, NodeDriver
 from helpers.robot_io import random_states
 
@@ -77,6 +77,46 @@ def test_the_ellipsoid_is_the_image_of_unit_joint_speeds_under_j_oplus(seed):
     # Each axis is stretched by its radius: |A^T axis_i| = radius_i.
     np.testing.assert_allclose(np.linalg.norm(a.T.dot(axes), axis=0), radii, rtol=0, atol=TOL)
     assert np.isclose(np.linalg.det(axes), 1.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_the_self_motion_arrow_is_where_the_elbow_goes_under_k_hat(seed):
+    """The arrow starts at the elbow joint's origin (Pinocchio's forward kinematics) and
+    points along d/dt of that origin under k_hat: a central difference through
+    pin.integrate(q, +-h k_hat), whose error (h^2 times the third derivative, ~1e-10 m/s)
+    sets the tolerance."""
+    robot = _robot()
+    model = robot.model
+    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"])
+    (q, v), = random_states(model, 1, seed)
+    tick = core.step(q, v)
+    elbow = Elbow(model)
+    markers = _by_id(build_markers(tick, q[0:3], q[3:7], "world", Time(),
+                                   elbow.motion(q, tick.k_hat)))
+    arrow = markers[4]
+    data = model.createData()
+
+    def origin(config):
+        pin.forwardKinematics(model, data, config)
+        return data.oMi[elbow.joint_id].translation.copy()
+    h = 1e-5
+    velocity = (origin(pin.integrate(model, q, h * tick.k_hat))
+                - origin(pin.integrate(model, q, -h * tick.k_hat))) / (2 * h)
+    assert model.names[elbow.joint_id] == "panda_joint4"
+    assert np.allclose(_position(arrow.points[0]), origin(q), rtol=0, atol=TOL)
+    drawn = (_position(arrow.points[1]) - _position(arrow.points[0])) / SELF_MOTION_SECONDS
+    assert np.allclose(drawn, velocity, rtol=0, atol=1e-8)
+    assert np.linalg.norm(velocity) > 1e-3  # the elbow does move under the self-motion
+
+
+def test_a_six_joint_arm_has_no_self_motion_arrow():
+    robot = load_robot("ur5")
+    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["ur5"])
+    (q, v), = random_states(robot.model, 1, 0)
+    tick = core.step(q, v)
+    markers = build_markers(tick, q[0:3], q[3:7], "world", Time(),
+                            Elbow(robot.model).motion(q, np.zeros(robot.model.nv)))
+    assert [m.id for m in markers.markers] == [0, 1, 2, 3]
 
 
 def test_the_colour_follows_the_tier():

@@ -12,10 +12,16 @@ no rclpy here, only the message types. Positions in the world frame [m]:
   ``J_lin = U diag(s) V^T``, its axes are the columns of R_we U and its radii the singular
   values s [m/s per unit joint speed, drawn as m]; it flattens as J_oplus nears a
   singularity, and it is coloured by the tier in force (:data:`TIER_COLOURS`);
-- ``tier``: a text above the end effector, the tier and sigma_G.
+- ``tier``: a text above the end effector, the tier and sigma_G;
+- ``elbow_self_motion`` (a redundant arm, n = 7): an arrow from the elbow (the origin of the
+  arm's middle joint) along its velocity under the self-motion k_hat, ``J_elbow k_hat``
+  [m/s per unit zeta], drawn over :data:`SELF_MOTION_SECONDS` of unit self-motion speed.
+  The end effector does not move under k_hat (``Gamma k_hat = 0``): the elbow is where the
+  self-motion shows.
 """
 
 import numpy as np
+import pinocchio as pin
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from visualization_msgs.msg import Marker, MarkerArray
@@ -23,8 +29,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 from .control.law import rotation_from_quaternion
 from .core import Tick, Tier
 
-__all__ = ['COM_DIAMETER', 'NAMESPACE', 'TIER_COLOURS', 'build_markers', 'com_position',
-           'velocity_ellipsoid']
+__all__ = ['COM_DIAMETER', 'NAMESPACE', 'SELF_MOTION_SECONDS', 'TIER_COLOURS', 'Elbow',
+           'build_markers', 'com_position', 'velocity_ellipsoid']
 
 NAMESPACE = 'ffm_dynamics'
 COM_DIAMETER = 0.08  # [m] large enough to see at a robot's scale, small beside the arm
@@ -37,6 +43,29 @@ TEXT_HEIGHT = 0.05  # [m] of a capital letter
 # Smallest drawn radius [m]: a zero scale makes RViz drop the marker, and a singular axis
 # should show as flat, not vanish.
 MIN_RADIUS = 1e-4
+SELF_MOTION_COLOUR = (0.8, 0.3, 1.0, 0.9)
+SELF_MOTION_SECONDS = 0.5  # [s] of unit self-motion speed: an arrow of a few cm to dm
+
+
+class Elbow:
+    """The elbow of a robot's arm: the origin of its middle joint (joint (n + 1) // 2 of the
+    arm, the fourth of seven), and its motion under the self-motion vector k_hat."""
+
+    def __init__(self, model: pin.Model):
+        # Joint 1 is the free flyer; the arm's joints follow.
+        self.joint_id = 1 + (model.njoints - 1) // 2
+        self._model = model
+        self._data = model.createData()
+
+    def motion(self, q: np.ndarray, k_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position [m], velocity per unit zeta [m/s]) of the elbow at ``q``, both in the
+        world frame, under the generalized velocity ``k_hat`` (base twist in the base frame)."""
+        model, data = self._model, self._data
+        pin.forwardKinematics(model, data, q)  # computeJointJacobian leaves data.oMi as it was
+        jacobian = pin.computeJointJacobian(model, data, q, self.joint_id)  # LOCAL
+        placement = data.oMi[self.joint_id]
+        velocity = placement.rotation.dot(jacobian[:3].dot(k_hat))
+        return placement.translation.copy(), velocity
 
 
 def _quaternion(rotation) -> tuple:
@@ -89,9 +118,10 @@ def _set_position(marker, p):
 
 
 def build_markers(tick: Tick, base_position, base_quaternion, frame_id: str,
-                  stamp: Time) -> MarkerArray:
+                  stamp: Time, elbow: tuple | None = None) -> MarkerArray:
     """The markers of ``tick`` (module docstring), computed at the base pose given (position
-    [m], quaternion xyzw, in the world frame ``frame_id``), stamped ``stamp``."""
+    [m], quaternion xyzw, in the world frame ``frame_id``), stamped ``stamp``; ``elbow``:
+    :meth:`Elbow.motion` at the tick's state, for the self-motion arrow (n = 7)."""
     p_c = com_position(tick, base_position, base_quaternion)
     p_e = p_c + tick.ee_position_com
 
@@ -117,4 +147,12 @@ def build_markers(tick: Tick, base_position, base_quaternion, frame_id: str,
     _set_position(text, p_e + np.array([0.0, 0.0, float(radii[0]) + 2.0 * TEXT_HEIGHT]))
     text.scale.z = TEXT_HEIGHT
     text.text = f'{tick.tier.name} sigma_G {tick.sigma_g:.4g}'
-    return MarkerArray(markers=[com, v_c, ellipsoid, text])
+    markers = [com, v_c, ellipsoid, text]
+    if elbow is not None and tick.k_hat.size:
+        start, velocity = elbow
+        arrow = _marker(Marker.ARROW, 4, frame_id, stamp, SELF_MOTION_COLOUR)
+        arrow.points = [Point(x=float(a), y=float(b), z=float(c))
+                        for a, b, c in (start, start + SELF_MOTION_SECONDS * velocity)]
+        arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.03  # as v_c's [m]
+        markers.append(arrow)
+    return MarkerArray(markers=markers)

@@ -31,6 +31,7 @@ import gc
 import sys
 from dataclasses import asdict
 
+import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from nav_msgs.msg import Odometry
@@ -48,7 +49,7 @@ from .core import DynamicsCore
 from .core.tiers import Thresholds
 from .diagnostics import diagnostic_array
 from .health import Health
-from .markers import build_markers
+from .markers import Elbow, build_markers
 from .params import (
     DYNAMICS_NODE_PARAMETERS,
     THRESHOLD_NAMES,
@@ -148,6 +149,7 @@ class DynamicsNode(Node):
         self.health.waiting_for = 'base_state'
         self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
         self._last_served = None
+        self._elbow = Elbow(robot.model)
         self.get_logger().info(
             f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
             f'base {robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
@@ -226,9 +228,11 @@ class DynamicsNode(Node):
         if served is None or not self._pub_markers.get_subscription_count():
             return
         q_base = served.q_base
+        elbow = self._elbow.motion(np.concatenate((q_base, served.q_arm)), served.tick.k_hat) \
+            if served.tick.k_hat.size else None
         self._pub_markers.publish(build_markers(served.tick, q_base[0:3], q_base[3:7],
                                                 served.world_frame,
-                                                stamp_from_ns(served.stamp_ns)))
+                                                stamp_from_ns(served.stamp_ns), elbow))
 
     def _publish_diagnostics(self):
         now = self.get_clock().now()

@@ -62,6 +62,8 @@ class InputPairing:
         self.last_joint_stamp_ns = None
         self.tick_base = None
         """``(q_base, v_base)`` of the base state the last tick was computed with."""
+        self.tick_positions = None
+        """(n,) the arm joint positions of the last tick, in the robot's joint order."""
 
     def accept_base(self, base: BaseStateInput):
         """Take a base state as the one in force.
@@ -83,6 +85,7 @@ class InputPairing:
     def tick(self, joints: JointStateInput):
         """Step the core on a joint state and the base state paired with it; return the Tick."""
         positions, velocities = self.reader.read(joints)
+        self.tick_positions = positions
         q_base, v_base = self.tick_base = self._base_for(joints.stamp_ns)
         # The base part was validated when accepted; the core's step validates the whole.
         return self.core.step(np.concatenate((q_base, positions)),

@@ -49,6 +49,8 @@ class Served:
     """(7,) the base part of the ``q`` the tick used: position [m], quaternion xyzw (world)."""
     v_base: np.ndarray
     """(6,) the base part of the ``v`` the tick used: twist in the base frame [m/s, rad/s]."""
+    q_arm: np.ndarray
+    """(n,) the arm joint positions the tick used [rad or m], in the robot's joint order."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -169,4 +171,5 @@ class Session:
         if due:
             self._decimation_count = 0
         q_base, v_base = self.pairing.tick_base
-        return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base)
+        return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base,
+                      self.pairing.tick_positions)
