@@ -6,12 +6,12 @@ from dataclasses import fields, is_dataclass
 from pathlib import Path
 
 import numpy as np
-from ament_index_python.packages import get_package_prefix
 from rclpy.serialization import deserialize_message
 from rosbags.rosbag2 import Reader
 
 from ffm_dynamics.bag.bagio import message_class
 from ffm_dynamics.bag.typestore import typestore
+from ffm_dynamics.demo import console_script
 
 TESTS = Path(__file__).resolve().parents[1]
 DATA = TESTS / "data"
@@ -22,14 +22,9 @@ OUTPUTS = ("conditioning", "self_motion", "reduced_dynamics")
 NODE_NS = "/ffm_dynamics"
 
 
-def script(name: str) -> str:
-    """A console script of ffm_dynamics as installed (what ``ros2 run`` runs)."""
-    return str(Path(get_package_prefix("ffm_dynamics")) / "lib" / "ffm_dynamics" / name)
-
-
 def run_tool(name: str, *args, timeout: float = 60.0) -> subprocess.CompletedProcess:
     """Run a console script to its end; its output captured as text."""
-    return subprocess.run([script(name), *map(str, args)], capture_output=True, text=True,
+    return subprocess.run([console_script(name), *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL)
 
 

@@ -4,10 +4,11 @@
 import time
 
 import yaml
-from bagtools import read_bag, script
+from bagtools import read_bag
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
+from ffm_dynamics.demo import console_script
 from helpers.listener import Listener
 from helpers.processes import Process
 
@@ -22,7 +23,7 @@ def test_record_hears_reliable_and_best_effort_publishers(tmp_path):
     reliable = listener.publisher("/ffm_test/reliable", String, RELIABLE)
     best_effort = listener.publisher("/ffm_test/best_effort", String, BEST_EFFORT)
     out = tmp_path / "recorded"
-    recorder = Process([script("ffm-record"), out, "--storage", "sqlite3", "--topics",
+    recorder = Process([console_script("ffm-record"), out, "--storage", "sqlite3", "--topics",
                         "/ffm_test/reliable", "/ffm_test/best_effort"])
     try:
         listener.wait_for_subscribers(reliable, timeout=30.0)

@@ -22,7 +22,6 @@ from bagtools import (
     assert_messages_equal,
     read_bag,
     run_tool,
-    script,
     stamp_ns,
 )
 from nav_msgs.msg import Odometry
@@ -31,6 +30,7 @@ from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.bag.bagio import add_topic, open_writer
+from ffm_dynamics.demo import console_script
 from helpers.listener import Listener
 from helpers.node_driver import PROBE_JOINTS, PROBE_NS, PROBE_Q, PROBE_V, NodeDriver
 from helpers.processes import Process
@@ -71,7 +71,7 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
     try:
         # The node's side of the new match can trail the replayer's by more than the default
         # 0.5 s settle on a loaded machine (the first samples were then lost): 2 s.
-        replay = Process([script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1",
+        replay = Process([console_script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1",
                           "--settle", "2"])
         joints = len(analyzed["inputs"]["/joint_states"])
         probes = driver.probe_answers()
@@ -116,7 +116,7 @@ def test_replay_filters_topics_keeps_the_rate_and_loops():
     listener.subscribe("/base_state", Odometry)
     listener.subscribe("/joint_states", JointState)
     rate = 5.0
-    replay = Process([script("ffm-replay"), FIXTURE, "--topics", "/base_state", "--rate",
+    replay = Process([console_script("ffm-replay"), FIXTURE, "--topics", "/base_state", "--rate",
                       rate, "--loop", "--wait-for-subscribers", "1", "--settle", "0"])
     try:
         # A reliable subscription matched before the first message: every one arrives.
@@ -136,7 +136,7 @@ def test_replay_filters_topics_keeps_the_rate_and_loops():
 
 
 def test_replay_without_subscribers_gives_up_after_the_timeout():
-    replay = Process([script("ffm-replay"), FIXTURE, "--topics", "/base_state",
+    replay = Process([console_script("ffm-replay"), FIXTURE, "--topics", "/base_state",
                       "--wait-for-subscribers", "1", "--wait-timeout", "0.5"])
     code = replay.wait(timeout=20.0)
     assert code == 1, replay.output

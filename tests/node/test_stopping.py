@@ -18,10 +18,10 @@ import pytest
 
 pytest.importorskip("ffm_dynamics_msgs", reason="needs the built workspace (make build)")
 
-from ament_index_python.packages import get_package_prefix  # noqa: E402
 from rclpy.qos import qos_profile_sensor_data  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
+from ffm_dynamics.demo import console_script  # noqa: E402
 from ffm_dynamics.stopping import SIGNALS, StopRequest  # noqa: E402
 from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
 from helpers.listener import Listener  # noqa: E402
@@ -106,10 +106,6 @@ _RUNS = itertools.count()
 FIXTURE_BAG = Path(__file__).resolve().parents[1] / "data" / "sim_pass"
 
 
-def _script(name):
-    return str(Path(get_package_prefix("ffm_dynamics")) / "lib" / "ffm_dynamics" / name)
-
-
 @pytest.fixture(scope="module")
 def load():
     """The simulator as fast as it goes: several kHz of joint and base states for everyone."""
@@ -139,17 +135,17 @@ def _start_under_load(name, load, tmp_path, helpers):
         _busy(load, process, "/ffm_dynamics/conditioning")
     elif name == "sim_node":
         namespace = f"/stop_test_{next(_RUNS)}"  # no message of an earlier run counts
-        process = Process([_script("sim_node"), "--ros-args", "-p", "real_time:=false",
+        process = Process([console_script("sim_node"), "--ros-args", "-p", "real_time:=false",
                            "-r", f"__ns:={namespace}", "-r", "__node:=sim_under_test"])
         load.subscribe(f"{namespace}/joint_states", JointState, qos_profile_sensor_data)
         _busy(load, process, f"{namespace}/joint_states")
     elif name == "ffm-replay":
-        process = Process([_script("ffm-replay"), FIXTURE_BAG, "--loop", "--rate", "5"])
+        process = Process([console_script("ffm-replay"), FIXTURE_BAG, "--loop", "--rate", "5"])
         load.spin_until(lambda: load.node.count_publishers("/joint_states") >= 2, 60.0,
                         "ffm-replay publishing")
         _busy(load, process, "/joint_states")
     elif name == "ffm-record":
-        process = Process([_script("ffm-record"), tmp_path / "recorded", "--topics",
+        process = Process([console_script("ffm-record"), tmp_path / "recorded", "--topics",
                            "/joint_states", "/base_state"])
         load.spin_until(lambda: load.node.count_subscribers("/joint_states") >= 2, 60.0,
                         "ffm-record subscribed")
@@ -157,7 +153,7 @@ def _start_under_load(name, load, tmp_path, helpers):
     elif name == "coordinated_controller":
         # Fed by a dynamics node on the simulator's states; its commands go to no one.
         helpers.append(Process(dynamics_node_command()))
-        process = Process([_script("coordinated_controller"), "--ros-args", "--params-file",
+        process = Process([console_script("coordinated_controller"), "--ros-args", "--params-file",
                            CONFIG])
         load.subscribe("/joint_commands", JointState, qos_profile_sensor_data)
         _busy(load, process, "/joint_commands")

@@ -37,8 +37,8 @@ from sensor_msgs.msg import JointState
 from ffm_dynamics_msgs.msg import ControllerState
 
 from . import stopping
-from .cli import USAGE_STATUS, OneLineParser, exit_usage
-from .demo import MONITOR_QOS, REFRESH, Child, _script
+from .cli import OneLineParser, exit_usage
+from .demo import MONITOR_QOS, REFRESH, Child, check_children, console_script
 from .params import ROBOT_PARAMETERS, ParameterError, robot_from_values, values_from_file
 from .stamps import stamp_to_ns
 
@@ -115,11 +115,12 @@ def _run(args, params, robot, feed_forward, stop):
         timing += ['-p', 'real_time:=false', '-p', 'lockstep:=true']
     # The simulator last, so that the loop starts when the other two are up.
     children = [
-        Child('dynamics_node', [_script('dynamics_node'), *common]),
+        Child('dynamics_node', [console_script('dynamics_node'), *common]),
         Child('coordinated_controller', [
-            _script('coordinated_controller'), *common, '-p', f'circle_radius:={RADIUS}',
+            console_script('coordinated_controller'), *common, '-p', f'circle_radius:={RADIUS}',
             '-p', f'circle_period:={PERIOD}', '-p', f'feed_forward:={str(feed_forward).lower()}']),
-        Child('sim_node', [_script('sim_node'), *common, '-p', 'control_mode:=torque', *timing])]
+        Child('sim_node', [console_script('sim_node'), *common, '-p', 'control_mode:=torque',
+                           *timing])]
     node = rclpy.create_node('ffm_control_demo_monitor')
     executor = SingleThreadedExecutor()
     executor.add_node(node)
@@ -131,12 +132,7 @@ def _run(args, params, robot, feed_forward, stop):
         while True:
             if stop.requested:
                 return None
-            for child in children:
-                if child.popen.poll() is not None:
-                    output = child.stop()
-                    if child.popen.returncode == USAGE_STATUS:  # its one line says why
-                        exit_usage('ffm-demo-control', output.strip().splitlines()[-1])
-                    raise RuntimeError(f'{child.name} ended early:\n{output}')
+            check_children(children, 'ffm-demo-control')
             executor.spin_once(timeout_sec=0.01)
             msg = recorder.latest
             elapsed = ((stamp_to_ns(msg.header.stamp) - recorder.states[0][0]) * 1e-9

@@ -55,9 +55,20 @@ class Child:
         return self.popen.stdout.read()
 
 
-def _script(name):
+def console_script(name):
     """The console script ``ros2 run ffm_dynamics NAME`` would start."""
     return str(Path(get_package_prefix('ffm_dynamics')) / 'lib' / 'ffm_dynamics' / name)
+
+
+def check_children(children, prog):
+    """Raise ``RuntimeError`` with its output if a child has ended; a child that refused its
+    arguments (exit 2) makes ``prog`` exit 2 with the child's one line."""
+    for child in children:
+        if child.popen.poll() is not None:
+            output = child.stop()
+            if child.popen.returncode == USAGE_STATUS:  # its one line says why
+                exit_usage(prog, output.strip().splitlines()[-1])
+            raise RuntimeError(f'{child.name} ended early:\n{output}')
 
 
 class Monitor:
@@ -181,8 +192,8 @@ class Demo:
         params = str(self.args.params_file or Path(
             get_package_share_directory('ffm_dynamics')) / 'config' / 'ffm_dynamics.yaml')
         common = ['--ros-args', '--params-file', params]
-        self.children.append(Child('sim_node', [_script('sim_node'), *common]))
-        self.children.append(Child('dynamics_node', [_script('dynamics_node'), *common]))
+        self.children.append(Child('sim_node', [console_script('sim_node'), *common]))
+        self.children.append(Child('dynamics_node', [console_script('dynamics_node'), *common]))
         node = rclpy.create_node('ffm_demo_monitor')
         executor = SingleThreadedExecutor()
         executor.add_node(node)
@@ -195,12 +206,7 @@ class Demo:
                 if stop.requested:
                     self.interrupted = True
                     break
-                for child in self.children:
-                    if child.popen.poll() is not None:
-                        output = child.stop()
-                        if child.popen.returncode == USAGE_STATUS:  # its one line says why
-                            exit_usage('ffm-demo', output.strip().splitlines()[-1])
-                        raise RuntimeError(f'{child.name} ended early:\n{output}')
+                check_children(self.children, 'ffm-demo')
                 executor.spin_once(timeout_sec=0.01)
                 if time.monotonic() >= next_draw:
                     view.update(elapsed, self.monitor)

@@ -45,6 +45,7 @@ from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 from . import stopping
 from .cdr_out import OutputWriter
+from .cli import USAGE_STATUS
 from .core import DynamicsCore
 from .core.tiers import Thresholds
 from .diagnostics import diagnostic_array
@@ -277,7 +278,7 @@ def main(args=None):
     except ParameterError as exc:
         print(f'dynamics_node: {exc}', file=sys.stderr)
         rclpy.try_shutdown()
-        sys.exit(2)
+        sys.exit(USAGE_STATUS)
     latency_request = _tune(node)
     # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
     # collector, whose full passes over them would otherwise stall a tick for milliseconds.

@@ -386,13 +386,9 @@ def reduced_dynamics(layout, maps, spectrum, j_pinv, n_cur, alpha):
 
 
 class ReferenceCore:
-    """Stateful per-tick computation for one robot, in NumPy.
-
-    ``robot`` is a :class:`~ffm_dynamics.core.robot.RobotDescription` with n = 6 or 7 arm
-    joints. ``sigma_c2 > sigma_c3 >= 0`` are the tier thresholds on sigma_G, ``lambda_j > 0``
-    the damping, ``hysteresis >= 0`` the band by which sigma_G must clear a threshold to go
-    back to a better tier (0: tiers exactly as specified). All finite; a bad value raises
-    :class:`~ffm_dynamics.core.errors.ParameterError` (a ``ValueError``).
+    """Stateful per-tick computation for one robot, in NumPy: the arguments, the errors and
+    the :class:`~ffm_dynamics.core.tick.Tick` of
+    :class:`~ffm_dynamics.core.dynamics.DynamicsCore`, which tests compare it with.
 
     State kept across :meth:`step` calls: the previous tier, the last ``n_hat`` (sign
     continuity), and the :class:`Freeze` of a higher tier (what the frozen tier reuses).
