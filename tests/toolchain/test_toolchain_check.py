@@ -6,6 +6,7 @@ cmeel prefix, or the system ROS); the cases below take one thing away each.
 """
 
 import os
+import re
 import subprocess
 from pathlib import Path
 
@@ -58,7 +59,9 @@ def test_make_build_stops_at_the_check_before_colcon():
     result = _run(['make', '--no-print-directory', '-W', 'tools/check_toolchain.sh', '-o',
                    '.venv/.ffm-installed', 'build'], CXX='/nonexistent/c++')
     assert result.returncode != 0
-    ours = [line for line in result.stderr.splitlines() if not line.startswith('make: ')]
+    # make's own "Error 2" line reads "make[N]: ..." when this runs under make test.
+    ours = [line for line in result.stderr.splitlines()
+            if not re.match(r'make(\[\d+\])?: ', line)]
     assert len(ours) == 1 and 'C++ compiler' in ours[0], result.stderr
     assert 'colcon' not in result.stdout.split('check_toolchain.sh')[-1]
     assert 'CMake' not in result.stdout + result.stderr
