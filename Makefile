@@ -47,11 +47,11 @@ test: $(BUILD_STAMP)
 	$(ENV) python -m pytest tests $(PYTEST_ARGS)
 
 demo: $(BUILD_STAMP)
-	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
+	$(ENV) python -m ffm_dynamics.demos.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
 
 demo-control: $(BUILD_STAMP)
-	$(ENV) python -m ffm_dynamics.control_demo --output $(DEMO_OUTPUT) \
+	$(ENV) python -m ffm_dynamics.demos.control_demo --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(DEMO_CONTROL_ARGS)
 
 # All benches always run (the node's and the control loop's figures also when the core misses

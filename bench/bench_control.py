@@ -26,7 +26,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import QoSProfile
 from sensor_msgs.msg import JointState
 
-from ffm_dynamics import stopping
+from ffm_dynamics.ros import stopping
 
 ROOT = Path(__file__).resolve().parents[1]
 CONFIG = ROOT / 'config' / 'ffm_dynamics.yaml'
@@ -76,7 +76,7 @@ def _loop(children, seconds, rate):
     procs = [subprocess.Popen(args, stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT,
                               start_new_session=True) for args in children]
     sim = subprocess.Popen([
-        sys.executable, '-m', 'ffm_dynamics.sim_node', '--ros-args', '--params-file',
+        sys.executable, '-m', 'ffm_dynamics.nodes.sim_node', '--ros-args', '--params-file',
         str(CONFIG), '-p', 'control_mode:=torque', '-p', 'real_time:=false', '-p',
         'lockstep:=true', '-p', f'publish_rate:={rate}'],
         stdout=subprocess.DEVNULL, stderr=subprocess.STDOUT, start_new_session=True)
@@ -112,9 +112,9 @@ def main(argv=None):
     python = sys.executable
     runs = {
         'relay': [[python, str(Path(__file__).resolve()), '--relay']],
-        'loop': [[python, '-m', 'ffm_dynamics.node', '--ros-args', '--params-file',
+        'loop': [[python, '-m', 'ffm_dynamics.nodes.dynamics_node', '--ros-args', '--params-file',
                   str(CONFIG)],
-                 [python, '-m', 'ffm_dynamics.controller_node', '--ros-args',
+                 [python, '-m', 'ffm_dynamics.nodes.controller_node', '--ros-args',
                   '--params-file', str(CONFIG), '-p', 'circle_radius:=0.05']],
     }
     started = time.monotonic()

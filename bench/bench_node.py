@@ -52,13 +52,13 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from ffm_dynamics import stopping
-from ffm_dynamics.cdr import stamp_ns_from_cdr
-from ffm_dynamics.node import INPUT_QOS, OUTPUT_QOS
-from ffm_dynamics.realtime import request_cpu_dma_latency, set_fifo_priority
-from ffm_dynamics.spin import spin_with_fast_inputs
-from ffm_dynamics.stamps import stamp_from_ns
-from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
+from ffm_dynamics.nodes.dynamics_node import INPUT_QOS, OUTPUT_QOS
+from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
+from ffm_dynamics.ros.spin import spin_with_fast_inputs
+from ffm_dynamics.ros.stamps import stamp_from_ns
+from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
+from ffm_dynamics.runtime.cdr import stamp_ns_from_cdr
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
@@ -419,7 +419,8 @@ def main():
         parser.error('--rate and --seconds must be > 0, --memory-seconds >= 0')
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     script = str(Path(__file__).resolve())
-    node_args = ['-m', 'ffm_dynamics.node', '--ros-args', '--params-file', str(CONFIG)]
+    node_args = ['-m', 'ffm_dynamics.nodes.dynamics_node', '--ros-args',
+                 '--params-file', str(CONFIG)]
     runs = {'normal': {'relay': [script, 'relay', '0', '-1'], 'dynamics': node_args,
                        'dynamics_single_threaded': [*node_args, '-p', 'executor:=single_threaded'],
                        'dynamics_events': [*node_args, '-p', 'executor:=events']}}

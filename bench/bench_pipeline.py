@@ -4,10 +4,10 @@ the three serialized outputs out, with no DDS.
 
 The node's own path, as ``config/ffm_dynamics.yaml`` builds it (panda on a 100 kg bus): a base
 state and a joint state per tick, as the simulator sends them at 1 kHz, each as the CDR bytes
-a raw subscription takes, decoded (:mod:`ffm_dynamics.cdr`), paired and stepped
-(:class:`~ffm_dynamics.session.Session`), and the outputs written as CDR bytes
-(:class:`~ffm_dynamics.cdr_out.OutputWriter`). Beside it, in the same loop on the same ticks,
-the message path the writer replaces: rclpy messages filled field by field (the tests'
+a raw subscription takes, decoded (:mod:`ffm_dynamics.runtime.cdr`), paired and stepped
+(:class:`~ffm_dynamics.runtime.session.Session`), and the outputs written as CDR bytes
+(:class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`). Beside it, in the same loop on the same
+ticks, the message path the writer replaces: rclpy messages filled field by field (the tests'
 reference, ``tests/helpers/output_messages.py``) and serialized by rclpy. Prints the medians
 of each part and the ratio of the two output paths; writes bench/results/pipeline.json.
 """
@@ -23,11 +23,11 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 from ffm_dynamics.bag.params_file import load_dynamics
-from ffm_dynamics.cdr import base_state_from_cdr, joint_state_from_cdr
-from ffm_dynamics.cdr_out import OutputWriter
-from ffm_dynamics.session import Served, Session
-from ffm_dynamics.stamps import stamp_from_ns
-from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
+from ffm_dynamics.ros.stamps import stamp_from_ns
+from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
+from ffm_dynamics.runtime.cdr import base_state_from_cdr, joint_state_from_cdr
+from ffm_dynamics.runtime.cdr_out import OutputWriter
+from ffm_dynamics.runtime.session import Served, Session
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / 'tests'))  # the message fillers, the writer's reference

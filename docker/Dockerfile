@@ -61,7 +61,7 @@ COPY --chown=ros:ros . .
 RUN make build \
     && source ./env.sh \
     && python -c "import numpy, scipy, pinocchio, mujoco, rosbags; \
-import ffm_dynamics.node, ffm_dynamics.sim_node; \
+import ffm_dynamics.nodes.dynamics_node, ffm_dynamics.nodes.sim_node; \
 from ffm_dynamics.core import DynamicsCore, load_robot; robot = load_robot('panda'); \
 tick = DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.01).step( \
     pinocchio.neutral(robot.model), numpy.ones(robot.model.nv)); \

@@ -28,9 +28,9 @@ from rclpy.serialization import serialize_message
 from ffm_dynamics.bag.analysis import BASE_TYPE, GOLDEN_COLUMNS, JOINT_TYPE, analyze, write_csv
 from ffm_dynamics.bag.bagio import add_topic, open_writer
 from ffm_dynamics.bag.params_file import load_dynamics
+from ffm_dynamics.ros.stamps import stamp_from_ns
+from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.sim import ComputedTorqueTracker, Simulator, plan_pass
-from ffm_dynamics.stamps import stamp_from_ns
-from ffm_dynamics.state_messages import joint_state_msg, odometry_msg
 
 ROOT = Path(__file__).resolve().parents[1]
 DATA = ROOT / 'tests' / 'data'

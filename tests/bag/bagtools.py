@@ -11,7 +11,7 @@ from rosbags.rosbag2 import Reader
 
 from ffm_dynamics.bag.bagio import message_class
 from ffm_dynamics.bag.typestore import typestore
-from ffm_dynamics.demo import console_script
+from ffm_dynamics.demos.demo import console_script
 
 TESTS = Path(__file__).resolve().parents[1]
 DATA = TESTS / "data"

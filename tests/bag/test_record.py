@@ -8,7 +8,7 @@ from bagtools import read_bag
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from ffm_dynamics.demo import console_script
+from ffm_dynamics.demos.demo import console_script
 from helpers.listener import Listener
 from helpers.processes import Process
 

@@ -30,7 +30,7 @@ from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.bag.bagio import add_topic, open_writer
-from ffm_dynamics.demo import console_script
+from ffm_dynamics.demos.demo import console_script
 from helpers.listener import Listener
 from helpers.node_driver import PROBE_JOINTS, PROBE_NS, PROBE_Q, PROBE_V, NodeDriver
 from helpers.processes import Process

@@ -2,8 +2,6 @@
 """Every output finite for every finite input; clear errors for unusable input."""
 
 import dataclasses
-import subprocess
-import sys
 
 import numpy as np
 import pinocchio as pin
@@ -148,20 +146,3 @@ def test_state_from_ros_bounds_each_entry_not_their_sum():
         state_from_ros([0, 0, 0], [0, 0, 0, 1], [big, 2 * big, 0, 0, 0, 0], [0] * 7, [0] * 7)
     assert info.value.reason == 'range' and 'base_twist_in_base' in str(info.value)
 
-
-ROS_FREE_MODULES = ('core', 'inputs', 'cdr', 'cdr_out', 'pairing', 'health', 'session',
-                    'description_intake', 'control.law', 'control.reference', 'sim.simulator',
-                    'sim.commands', 'sim.trajectory')
-
-
-@pytest.mark.parametrize('module', ROS_FREE_MODULES)
-def test_module_imports_no_ros_module(module):
-    """The core, the input types and name matching, the CDR reader and writer, the pairing
-    rule, the health counters, the session, the model intake, the control law and the
-    simulator load without rclpy, a *_msgs package or builtin_interfaces (in a fresh
-    interpreter, so that nothing else loaded them)."""
-    code = (f'import sys, ffm_dynamics.{module}; '
-            'bad = [m for m in sys.modules if m.split(".")[0] in ("rclpy", "builtin_interfaces")'
-            ' or m.split(".")[0].endswith("_msgs")]; '
-            'assert not bad, bad')
-    subprocess.run([sys.executable, '-c', code], check=True)

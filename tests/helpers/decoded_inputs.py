@@ -1,10 +1,11 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Decoded inputs (ffm_dynamics.inputs) built from Pinocchio (q, v), for in-process tests."""
+"""Decoded inputs (ffm_dynamics.runtime.inputs) built from Pinocchio (q, v), for in-process
+tests."""
 
 import numpy as np
 import pinocchio as pin
 
-from ffm_dynamics.inputs import BaseStateInput, JointStateInput
+from ffm_dynamics.runtime.inputs import BaseStateInput, JointStateInput
 
 MS = 1_000_000
 T0 = 1_000_000_000

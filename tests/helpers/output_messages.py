@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The reference of :mod:`ffm_dynamics.cdr_out`: the outputs as rclpy messages, filled field
-by field from a core ``Tick``.
+"""The reference of :mod:`ffm_dynamics.runtime.cdr_out`: the outputs as rclpy messages, filled
+field by field from a core ``Tick``.
 
-Large arrays are assigned whole (:func:`~ffm_dynamics.stamps.doubles`), never element by
+Large arrays are assigned whole (:func:`~ffm_dynamics.ros.stamps.doubles`), never element by
 element. Generalized vectors are ordered ``[base linear (3), base angular (3), arm joints
 (n)]``, with the base twist in the base frame.
 """
@@ -10,7 +10,7 @@ element. Generalized vectors are ordered ``[base linear (3), base angular (3), a
 import numpy as np
 import pinocchio as pin
 
-from ffm_dynamics.stamps import doubles
+from ffm_dynamics.ros.stamps import doubles
 from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
 
 __all__ = ['fill_conditioning', 'fill_reduced_dynamics', 'fill_self_motion', 'new_outputs']
@@ -77,8 +77,8 @@ def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp, q_base: np.ndarray,
 
     ``q_base`` (position [m], quaternion xyzw; 7) and ``v_base`` (twist in the base frame
     [m/s, rad/s]; 6) are the base state the tick was computed with
-    (:attr:`ffm_dynamics.session.Served.q_base`, ``v_base``): they give ``base_orientation``
-    and ``w_b``.
+    (:attr:`ffm_dynamics.runtime.session.Served.q_base`, ``v_base``): they give
+    ``base_orientation`` and ``w_b``.
     """
     msg.header.stamp = stamp
     msg.mass = tick.mass

@@ -7,7 +7,7 @@ import sys
 import tempfile
 from pathlib import Path
 
-from ffm_dynamics.stopping import stop_process_group
+from ffm_dynamics.ros.stopping import stop_process_group
 
 
 class Process:

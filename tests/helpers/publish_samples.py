@@ -7,8 +7,8 @@ Run as ``python -m helpers.publish_samples`` from tests/.
 import rclpy
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-from ffm_dynamics import stopping
-from ffm_dynamics.spin import spin_until_stopped
+from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros.spin import spin_until_stopped
 from helpers.samples import SAMPLES
 
 LATCHED = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,

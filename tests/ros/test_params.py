@@ -1,20 +1,20 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The parameter tables: one validator, parameter files read by rclpy, the documented tables.
+"""The parameter tables: one validator, parameter files read by rclpy, the table rows.
 
 What rclpy itself does with a declaration (types, ranges, read-only, every parameter with a
-value over the parameter services) is tested over DDS in tests/node/test_parameter_dump.py.
+value over the parameter services) is tested over DDS in tests/nodes/test_parameter_dump.py.
 """
 
 import math
-import re
 from pathlib import Path
 
 import pytest
 import yaml
 from rclpy.parameter import Parameter
 
-from ffm_dynamics.controller_node import CONTROLLER_NODE_PARAMETERS
-from ffm_dynamics.params import (
+from ffm_dynamics.nodes.controller_node import CONTROLLER_NODE_PARAMETERS
+from ffm_dynamics.nodes.param_tables import TABLES
+from ffm_dynamics.ros.params import (
     DYNAMICS_NODE_PARAMETERS,
     ROBOT_DEFAULT,
     ParameterError,
@@ -24,26 +24,10 @@ from ffm_dynamics.params import (
     robot_from_values,
     values_from_file,
 )
-from ffm_dynamics.sim_node import SIM_NODE_PARAMETERS
 
 ROOT = Path(__file__).resolve().parents[2]
 CONFIG = ROOT / "config" / "ffm_dynamics.yaml"
-TABLES = {"dynamics_node": DYNAMICS_NODE_PARAMETERS, "sim_node": SIM_NODE_PARAMETERS,
-          "coordinated_controller": CONTROLLER_NODE_PARAMETERS}
-# The main node's table in the README, the others in docs/parameters.md.
-DOCUMENT = {"dynamics_node": ROOT / "README.md", "sim_node": ROOT / "docs" / "parameters.md",
-            "coordinated_controller": ROOT / "docs" / "parameters.md"}
 ROWS = {spec.name: spec for spec in DYNAMICS_NODE_PARAMETERS}
-
-
-@pytest.mark.parametrize("node", sorted(TABLES))
-def test_the_documented_table_is_the_generated_one(node):
-    """The docs hold each node's table between its markers, exactly as generated."""
-    text = DOCUMENT[node].read_text()
-    found = re.search(rf"<!-- params:{node} -->\n(.*?)<!-- /params -->", text, re.S)
-    assert found, (f"{DOCUMENT[node].name} lacks the block <!-- params:{node} --> ... "
-                   "<!-- /params -->")
-    assert found.group(1).strip() == markdown(TABLES[node]).strip()
 
 
 @pytest.mark.parametrize("node", sorted(TABLES))

@@ -25,9 +25,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "dynamics_node = ffm_dynamics.node:main",
-            "sim_node = ffm_dynamics.sim_node:main",
-            "coordinated_controller = ffm_dynamics.controller_node:main",
+            "dynamics_node = ffm_dynamics.nodes.dynamics_node:main",
+            "sim_node = ffm_dynamics.nodes.sim_node:main",
+            "coordinated_controller = ffm_dynamics.nodes.controller_node:main",
             "ffm-replay = ffm_dynamics.bag.replay:main",
             "ffm-record = ffm_dynamics.bag.record:main",
             "ffm-analyze = ffm_dynamics.bag.analyze:main",

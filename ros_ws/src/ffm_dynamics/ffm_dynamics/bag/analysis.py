@@ -3,10 +3,10 @@
 
 The bag's messages are taken in log-time order (the order a recorder received them, the order
 ``ffm-replay`` sends them) and handed, as CDR bytes, to the node's own driver
-(:class:`~ffm_dynamics.session.Session`), which pairs, validates, ticks and counts exactly as
-the node does. Each tick's three outputs are written as CDR bytes by the node's own
-:class:`~ffm_dynamics.cdr_out.OutputWriter`, stamped with the joint state's stamp and logged
-at the joint state's log time: the bag holds the bytes the node publishes. Undecodable
+(:class:`~ffm_dynamics.runtime.session.Session`), which pairs, validates, ticks and counts
+exactly as the node does. Each tick's three outputs are written as CDR bytes by the node's own
+:class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, stamped with the joint state's stamp and
+logged at the joint state's log time: the bag holds the bytes the node publishes. Undecodable
 bytes make the bag unusable (:class:`~ffm_dynamics.bag.bagio.BagError`).
 """
 
@@ -16,8 +16,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..cdr_out import OutputWriter
-from ..session import Rejected, Served, Session
+from ffm_dynamics.runtime.cdr_out import OutputWriter
+from ffm_dynamics.runtime.session import Rejected, Served, Session
+
 from .bagio import BagError, add_topic, messages, open_bag, open_writer
 
 __all__ = ['BASE_TOPIC', 'CSV_COLUMNS', 'GOLDEN_COLUMNS', 'JOINT_TOPIC', 'OUTPUT_TYPES',
@@ -69,8 +70,9 @@ class Series:
         return np.array([r[name] for r in self.rows])
 
     def plot(self, directory, title=''):
-        """Write the demo's plots (:func:`ffm_dynamics.plots.save_plots`); return the paths."""
-        from ..plots import save_plots
+        """Write the demo's plots (:func:`ffm_dynamics.figures.plots.save_plots`); return the
+        paths."""
+        from ffm_dynamics.figures.plots import save_plots
         n = len(self.joint_names) if self.n_hat and self.n_hat[0].size else 0
         n_hat = np.array(self.n_hat).reshape(len(self.rows), n)
         return save_plots(directory, self.column('t'), self.column('sigma_g'),

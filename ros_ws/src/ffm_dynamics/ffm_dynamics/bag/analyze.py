@@ -17,8 +17,9 @@ row per tick. A bad bag, argument or parameter: one line on stderr, exit 2.
 
 from pathlib import Path
 
-from ..cli import OneLineParser
-from ..params import ParameterError
+from ffm_dynamics.ros.params import ParameterError
+from ffm_dynamics.runtime.cli import OneLineParser
+
 from .analysis import BASE_TOPIC, JOINT_TOPIC, analyze, write_csv
 from .bagio import STORAGES, BagError, run_cli
 from .params_file import default_params_file, load_dynamics

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from rosbags.rosbag2 import Reader, ReaderError, StoragePlugin, Writer, WriterError
 
-from ..cli import USAGE_STATUS
+from ffm_dynamics.runtime.cli import USAGE_STATUS
+
 from .typestore import typestore
 
 __all__ = ['BagError', 'STORAGES', 'message_class', 'open_bag', 'messages', 'open_writer',

@@ -3,16 +3,22 @@
 
 ``ffm-analyze`` must compute what the node computes: it reads the same YAML file the node is
 given (``--params-file``; default ``config/ffm_dynamics.yaml``) with rclpy's own reader, the
-node's table (:data:`~ffm_dynamics.params.DYNAMICS_NODE_PARAMETERS`) filling in defaults and
+node's table (:data:`~ffm_dynamics.ros.params.DYNAMICS_NODE_PARAMETERS`) filling in defaults and
 checking every value as the node does, and builds the robot and the core with the node's own
-:func:`~ffm_dynamics.params.dynamics_core`.
+:func:`~ffm_dynamics.ros.params.dynamics_core`.
 """
 
 from pathlib import Path
 
 from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
 
-from ..params import DYNAMICS_NODE_PARAMETERS, ParameterError, dynamics_core, values_from_file
+from ffm_dynamics.ros.params import (
+    DYNAMICS_NODE_PARAMETERS,
+    ParameterError,
+    dynamics_core,
+    values_from_file,
+)
+
 from .bagio import BagError
 
 __all__ = ['NODE_NAME', 'default_params_file', 'load_dynamics']
@@ -36,7 +42,7 @@ def default_params_file() -> Path:
 def load_dynamics(path):
     """``(robot, DynamicsParameters, DynamicsCore)`` as the node would build them from ``path``.
 
-    Raises :class:`~ffm_dynamics.params.ParameterError` for a bad value and
+    Raises :class:`~ffm_dynamics.ros.params.ParameterError` for a bad value and
     :class:`~ffm_dynamics.bag.bagio.BagError` for a file that cannot be read as a ROS 2
     parameter file.
     """

@@ -21,8 +21,9 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import stopping
-from ..cli import OneLineParser
+from ffm_dynamics.ros import stopping
+from ffm_dynamics.runtime.cli import OneLineParser
+
 from .bagio import STORAGES, add_topic, message_class, open_writer, run_cli
 
 __all__ = ['Recorder', 'main', 'recording_qos']

@@ -24,8 +24,9 @@ import rclpy
 from rclpy.duration import Duration
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from .. import stopping
-from ..cli import OneLineParser
+from ffm_dynamics.ros import stopping
+from ffm_dynamics.runtime.cli import OneLineParser
+
 from .bagio import BagError, message_class, messages, open_bag, run_cli
 
 __all__ = ['main']

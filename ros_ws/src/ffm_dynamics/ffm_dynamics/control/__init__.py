@@ -1,5 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Coordinated control of base attitude and end effector on the reduced dynamics (no ROS)."""
+"""Coordinated control of base attitude and end effector on the reduced dynamics (no ROS).
+
+ROS-free: imports NumPy and :mod:`ffm_dynamics.core` at most; never rclpy or a message package.
+"""
 
 from .law import (
                   Command,

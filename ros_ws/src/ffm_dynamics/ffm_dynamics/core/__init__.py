@@ -1,6 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
 """The coupled dynamics core: NumPy, SciPy, Pinocchio and the compiled tick only (no ROS).
 
+The bottom layer: imports nothing else of the package, and never rclpy or a message package.
+
 The tick is the extension module ``ffm_dynamics_core_cpp`` (C++ against Pinocchio);
 :mod:`ffm_dynamics.core.reference` is its NumPy reference.
 

@@ -1,6 +1,9 @@
 # SPDX-License-Identifier: Apache-2.0
 """MuJoCo simulation of a free-flying robot (no ROS): model, stepping, scripted motion.
 
+ROS-free: imports MuJoCo, NumPy, Pinocchio and :mod:`ffm_dynamics.core`; never rclpy or a
+message package.
+
 Typical use::
 
     from ffm_dynamics.core import load_robot

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core import DynamicsCore
+from ffm_dynamics.core import DynamicsCore
 
 #: Home configurations of the robots known by name [rad]: well-conditioned, elbow bent.
 HOME_CONFIGURATIONS = {

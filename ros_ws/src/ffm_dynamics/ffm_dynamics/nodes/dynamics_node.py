@@ -1,0 +1,297 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The reduced-dynamics node: joint and base states in, the core's Tick out on typed topics.
+
+Inputs (relative names, remappable), best effort so that both reliable and best-effort
+publishers match:
+
+- ``joint_states`` (``sensor_msgs/JointState``): arm joints by name, any order, extra joints
+  ignored; position [rad] and velocity [rad/s] used.
+- ``base_state`` (``nav_msgs/Odometry``): base pose in the world, twist in the base frame
+  (``child_frame_id``), i.e. Pinocchio's free-flyer velocity.
+
+With ``robot_description_topic`` set, the model is built from the URDF published there
+(``std_msgs/String``, transient local, as ``sim_node`` publishes ``/robot_description``):
+until one is usable, no input is served and ``/diagnostics`` warns "waiting for
+robot_description"; a new description rebuilds the model (the core starts afresh); an
+unusable one is refused with its reason in the log and ``/diagnostics``.
+
+Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
+(every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick used
+and published as the CDR bytes :mod:`ffm_dynamics.runtime.cdr_out` writes from the tick;
+``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
+:mod:`ffm_dynamics.ros.markers`) at ``markers_rate`` while subscribed. All numbers are the
+core's (:mod:`ffm_dynamics.core`): the node is DDS glue around
+:class:`ffm_dynamics.runtime.session.Session` (shared with ``ffm-analyze``), which pairs,
+validates, ticks and counts; in the default tick mode the inputs are served by the lean loop of
+:mod:`ffm_dynamics.ros.spin`. Nothing inside a tick ends the node: a refused input or a failed
+tick is counted in ``/diagnostics`` and logged (at most every ``LOG_THROTTLE`` seconds), and the
+next input is served.
+"""
+
+import gc
+import sys
+from dataclasses import asdict
+
+import numpy as np
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import MarkerArray
+
+from ffm_dynamics.core import DynamicsCore
+from ffm_dynamics.core.tiers import Thresholds
+from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros.diagnostics import diagnostic_array
+from ffm_dynamics.ros.markers import Elbow, build_markers
+from ffm_dynamics.ros.params import (
+    DYNAMICS_NODE_PARAMETERS,
+    THRESHOLD_NAMES,
+    DynamicsParameters,
+    ParameterError,
+    check_changes,
+    declare,
+    dynamics_core,
+)
+from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
+from ffm_dynamics.ros.robot_description import DescriptionSubscription
+from ffm_dynamics.ros.spin import serve
+from ffm_dynamics.ros.stamps import stamp_from_ns
+from ffm_dynamics.runtime.cdr_out import OutputWriter
+from ffm_dynamics.runtime.cli import USAGE_STATUS
+from ffm_dynamics.runtime.health import Health
+from ffm_dynamics.runtime.session import Rejected, Served, Session, Waiting
+from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
+
+__all__ = ['DynamicsNode', 'main']
+
+# High-rate state inputs: best effort matches reliable and best-effort publishers alike. A
+# depth of 500 keeps every input of a 0.5 s gap at 1 kHz, so that no tick is lost to a stall
+# of the node or to Fast DDS holding deliveries for a third of a second after start-up and
+# then handing them over at once (docs/benchmarks.md); only a longer gap drops the oldest.
+INPUT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT,
+                       durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Outputs: reliable, so recorders and controllers see every tick; a depth of 100 lets a
+# subscriber (a Python recorder) stall for 100 ms at 1 kHz before a sample is dropped.
+OUTPUT_QOS = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# RViz: reliable, and only the newest array matters.
+MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
+# Log a rejected input at most this often [s]; every rejection is still counted.
+LOG_THROTTLE = 2.0
+
+
+class DynamicsNode(Node):
+    """rclpy glue around :class:`ffm_dynamics.runtime.session.Session`.
+
+    Raises :class:`ffm_dynamics.ros.params.ParameterError` at construction for a bad parameter.
+    """
+
+    def __init__(self, **kwargs):
+        super().__init__('ffm_dynamics', **kwargs)
+        self._values = declare(self, DYNAMICS_NODE_PARAMETERS)
+        self.params = DynamicsParameters.from_values(self._values)
+        Thresholds.validated(**self.params.thresholds)
+        self.robot = self.core = self.session = self._last_served = None
+        self._outputs = None
+        self.health = Health(self.get_clock().now().nanoseconds)
+        self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
+        self._description = None
+        if self.params.robot_description_topic:
+            self._description = DescriptionSubscription(
+                self, self.params.robot_description_topic, self._core_for, self._use_core,
+                self.health.notes)
+            self.health.waiting_for = 'robot_description'
+            self.get_logger().info(f'waiting for robot_description on '
+                                   f'{self._description.topic}')
+        else:
+            self._use_core(self._core_for(''))
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
+                                                       OUTPUT_QOS)
+        self._pub_self_motion = self.create_publisher(SelfMotion, '~/self_motion', OUTPUT_QOS)
+        self._pub_reduced = self.create_publisher(ReducedDynamics, '~/reduced_dynamics',
+                                                  OUTPUT_QOS)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._pub_markers = self.create_publisher(MarkerArray, '~/markers', MARKER_QOS)
+        # Base state first: when both are ready, the joint state then pairs with the newest.
+        # Raw: the session reads the CDR bytes into arrays directly (see ffm_dynamics.runtime.cdr).
+        self.inputs = (
+            self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS,
+                                     raw=True),
+            self.create_subscription(JointState, 'joint_states', self._on_joint_state,
+                                     INPUT_QOS, raw=True))
+        if self.params.tick_mode == 'timer':
+            self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
+        self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
+        self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
+
+    def _core_for(self, urdf: str) -> DynamicsCore:
+        """A core for the robot the parameters describe, from the URDF XML ``urdf`` if given,
+        with the thresholds in force; raise :class:`ParameterError`."""
+        thresholds = asdict(self.core.thresholds) if self.core is not None else None
+        return dynamics_core(self._values, urdf, thresholds)[2]
+
+    def _use_core(self, core: DynamicsCore):
+        """Serve inputs with ``core`` from now on: a new session (pairing and history anew),
+        the health counters carried on."""
+        self.core = core
+        self.robot = robot = core.robot
+        self.session = Session(
+            core, robot.joint_names, world_frame=self.params.world_frame,
+            stale_timeout=self.params.stale_timeout,
+            decimation=self.params.reduced_dynamics_decimation,
+            tick_mode=self.params.tick_mode, health=self.health)
+        self.health.waiting_for = 'base_state'
+        self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
+        self._last_served = None
+        self._elbow = Elbow(robot.model)
+        self.get_logger().info(
+            f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
+            f'base {robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
+            f'{asdict(core.thresholds)}')
+
+    def _on_set_parameters(self, parameters):
+        """Check a run-time change exactly as at start-up: each value against its row, then
+        the thresholds together by the core."""
+        verdict = check_changes(DYNAMICS_NODE_PARAMETERS, parameters)
+        changes = {p.name: p.value for p in parameters if p.name in THRESHOLD_NAMES}
+        if not verdict.successful or not changes:
+            return verdict
+        if self.core is None:
+            return SetParametersResult(successful=False,
+                                       reason='waiting for robot_description: no model yet')
+        try:
+            self.core.set_thresholds(**changes)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        self.get_logger().info(f'thresholds now {self.core.thresholds}')
+        return verdict
+
+    def _on_base_state(self, raw: bytes):
+        """``base_state`` (``nav_msgs/Odometry`` CDR): pose in the world, twist in the base."""
+        if self.session is None:  # no model yet: nothing is served
+            self.health.received('base_state')
+            return
+        rejected = self.session.base_state(raw)
+        if rejected is not None:
+            self._log_rejected(rejected)
+
+    def _on_joint_state(self, raw: bytes):
+        """``joint_states`` (``sensor_msgs/JointState`` CDR)."""
+        if self.session is None:
+            self.health.received('joint_states')
+            return
+        self._handle(self.session.joint_state(raw))
+
+    def _on_timer(self):
+        if self.session is not None:
+            self._handle(self.session.on_timer(self.get_clock().now().nanoseconds))
+
+    def _handle(self, outcome):
+        if isinstance(outcome, Served):
+            self._publish(outcome)
+        elif isinstance(outcome, Rejected):
+            self._log_rejected(outcome)
+        elif isinstance(outcome, Waiting) and outcome.first:
+            self.get_logger().info('waiting for base_state: joint states are ticked from the '
+                                   'first valid base state on')
+
+    def _log_rejected(self, rejected: Rejected):
+        if rejected.reason == 'numerical_failure':
+            self.get_logger().error(f'tick failed, input skipped: {rejected.detail}',
+                                    throttle_duration_sec=LOG_THROTTLE)
+        else:
+            self.get_logger().warning(f'input rejected ({rejected.reason}): {rejected.detail}',
+                                      throttle_duration_sec=LOG_THROTTLE)
+
+    def _publish(self, served: Served):
+        """Publish the tick's outputs as CDR bytes written from its arrays (no messages)."""
+        outputs, tick, stamp_ns = self._outputs, served.tick, served.stamp_ns
+        self._pub_conditioning.publish(outputs.conditioning(tick, stamp_ns))
+        self._pub_self_motion.publish(outputs.self_motion(tick, stamp_ns))
+        # The largest message (about 7 kB): written only for a listener.
+        if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
+            self._pub_reduced.publish(outputs.reduced_dynamics(
+                tick, stamp_ns, served.world_frame, served.q_base, served.v_base))
+        self._last_served = served
+        self.health.published()
+
+    def _publish_markers(self):
+        """``~/markers`` of the latest tick at the base pose it was computed with, built only
+        for a listener (RViz)."""
+        served = self._last_served
+        if served is None or not self._pub_markers.get_subscription_count():
+            return
+        q_base = served.q_base
+        elbow = self._elbow.motion(np.concatenate((q_base, served.q_arm)), served.tick.k_hat) \
+            if served.tick.k_hat.size else None
+        self._pub_markers.publish(build_markers(served.tick, q_base[0:3], q_base[3:7],
+                                                served.world_frame,
+                                                stamp_from_ns(served.stamp_ns), elbow))
+
+    def _publish_diagnostics(self):
+        now = self.get_clock().now()
+        source = self.robot.source if self.robot is not None else 'robot_description'
+        self._pub_diagnostics.publish(diagnostic_array(
+            self.health.report(now.nanoseconds), self._diagnostics_name, source,
+            now.to_msg()))
+
+
+def _tune(node):
+    """Apply ``thread_priority`` to the whole process (its DDS threads exist by now) and
+    ``cpu_dma_latency``; return the latency request to hold while the node runs, or None."""
+    priority, latency = node.params.thread_priority, node.params.cpu_dma_latency
+    if priority:
+        _report(node, 'scheduling', f'thread_priority {priority}', set_fifo_priority(priority),
+                f'SCHED_FIFO {priority}', f'all threads under SCHED_FIFO at priority {priority}',
+                'normal', 'running with normal scheduling')
+    if latency < 0:
+        return None
+    request, refused = request_cpu_dma_latency(latency)
+    _report(node, 'cpu_dma_latency', f'cpu_dma_latency {latency}', refused, f'{latency} us',
+            f'CPU wake-up latency held at {latency} us while the node runs', 'no request',
+            "CPUs keep the machine's idle states")
+    return request
+
+
+def _report(node, key, asked, refused, granted, granted_log, fallback, fallback_log):
+    """Show a tuning's outcome under ``key`` in ``/diagnostics`` and log it."""
+    if refused:
+        node.health.tuning[key] = f'{fallback} ({asked}: {refused})'
+        node.get_logger().warning(f'{asked}: {refused}; {fallback_log}')
+    else:
+        node.health.tuning[key] = granted
+        node.get_logger().info(granted_log)
+
+
+def main(args=None):
+    """``ros2 run ffm_dynamics dynamics_node``: exit 2 with one line for a bad parameter."""
+    stop = stopping.init(args=args)
+    try:
+        node = DynamicsNode()
+    except ParameterError as exc:
+        print(f'dynamics_node: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(USAGE_STATUS)
+    latency_request = _tune(node)
+    # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
+    # collector, whose full passes over them would otherwise stall a tick for milliseconds.
+    gc.freeze()
+    try:
+        fast = node.inputs if node.params.tick_mode == 'joint_state' else ()
+        serve(node, stop, node.params.executor, fast, wake_on=fast[1:])
+    finally:
+        if latency_request is not None:
+            latency_request.close()
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()

@@ -1,0 +1,127 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The lean loop's wait set: the one place the project uses rclpy's private wait-set binding.
+
+rclpy's executors (:class:`rclpy.executors.Executor` and its sanctioned extension point,
+a subclass overriding ``spin_once`` with ``wait_for_ready_callbacks``) rebuild their wait set
+and wrap every callback in a task on each wake-up. The lean loop of :mod:`ffm_dynamics.ros.spin`
+instead keeps one wait set over the binding the executors themselves build theirs from,
+``rclpy.impl.implementation_singleton``, and takes fast messages straight from their
+subscriptions' handles. That binding is not public API: its calls here are those of the
+rclpy series :data:`RCLPY_SERIES` (ROS 2 Jazzy), and :func:`unsupported` says when the
+installed rclpy is another one, so that the loop serves with the stock executor instead.
+"""
+
+import importlib.metadata
+from contextlib import ExitStack, contextmanager
+
+try:
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+except ImportError:  # a future rclpy may move it: unsupported() then says so
+    _rclpy = None
+
+__all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'unsupported']
+
+#: The rclpy release series (major.minor) whose wait-set binding this module was written for.
+RCLPY_SERIES = '7.1'
+
+
+def unsupported() -> str | None:
+    """None when the installed rclpy is of :data:`RCLPY_SERIES`, else the reason, one line."""
+    if _rclpy is None or not hasattr(_rclpy, 'WaitSet'):
+        return 'rclpy has no wait-set binding at rclpy.impl.implementation_singleton'
+    try:
+        version = importlib.metadata.version('rclpy')
+    except importlib.metadata.PackageNotFoundError:
+        return 'the installed rclpy carries no version'
+    if version.split('.')[:2] != RCLPY_SERIES.split('.'):
+        return f'rclpy {version} is installed; the lean loop is written for {RCLPY_SERIES}.x'
+    return None
+
+
+@contextmanager
+def holding(node, subscriptions):
+    """Hold the handles of ``node``'s context and of ``subscriptions`` while the lean loop runs,
+    so that none is destroyed under :func:`take_all`."""
+    with ExitStack() as handles:
+        handles.enter_context(node.context.handle)
+        for sub in subscriptions:
+            handles.enter_context(sub.handle)
+        yield
+
+
+class LeanWaitSet:
+    """A wait set on ``wake_on`` and the node's other timers, services, clients and
+    subscriptions (all but ``fast``), whose handles it holds while in use (``with``).
+
+    Guard conditions and waitables (QoS event handlers) are not in it: they are left to the
+    executor pass that :meth:`wait` asks for when another entity is ready.
+    """
+
+    def __init__(self, node, fast, wake_on):
+        fast = set(fast)
+        others = [s.handle for s in node.subscriptions if s not in fast]
+        self._subs = [s.handle for s in wake_on] + others
+        self._others = others
+        self._timers = [t.handle for t in node.timers]
+        self._clients = [c.handle for c in node.clients]
+        self._services = [s.handle for s in node.services]
+        self._context = node.context
+        self._handles = ExitStack()
+
+    def __enter__(self):
+        for handle in (*self._subs, *self._timers, *self._clients, *self._services):
+            self._handles.enter_context(handle)
+        self._other_pointers = {handle.pointer for handle in self._others}
+        self._wait_set = _rclpy.WaitSet(len(self._subs), 0, len(self._timers),
+                                        len(self._clients), len(self._services), 0,
+                                        self._context.handle)
+        return self
+
+    def __exit__(self, *exc):
+        self._wait_set.destroy_when_not_in_use()
+        return self._handles.__exit__(*exc)
+
+    def wait(self, timeout_ns: int) -> bool:
+        """Wait up to ``timeout_ns`` [ns] (less when a timer is due first); True when one of
+        the node's other entities is ready for the executor."""
+        wait_set = self._wait_set
+        wait_set.clear_entities()
+        for handle in self._subs:
+            wait_set.add_subscription(handle)
+        for handle in self._timers:
+            wait_set.add_timer(handle)
+        for handle in self._clients:
+            wait_set.add_client(handle)
+        for handle in self._services:
+            wait_set.add_service(handle)
+        wait_set.wait(timeout_ns)
+        # Per tick: only the kinds the node has are asked for.
+        if self._other_pointers and not self._other_pointers.isdisjoint(
+                wait_set.get_ready_entities('subscription')):
+            return True
+        if self._services and wait_set.get_ready_entities('service'):
+            return True
+        if self._clients and wait_set.get_ready_entities('client'):
+            return True
+        if not self._timers:
+            return False
+        # rcl may report a cancelled timer; the executor runs only one that is ready.
+        ready = wait_set.get_ready_entities('timer')
+        return bool(ready) and any(h.pointer in ready and h.is_timer_ready()
+                                   for h in self._timers)
+
+
+def take_all(subscriptions, stop) -> None:
+    """Run the callback of every message ready on ``subscriptions``: rounds of one message per
+    subscription, in the order given, until all are empty, so that a base state that arrived
+    while a joint state was being served is taken before the next joint state, as the order of
+    arrival has it. A stop request (``stop.requested``) ends the rounds: inputs faster than
+    the node can serve never leave the subscriptions empty."""
+    took = True
+    while took and not stop.requested:
+        took = False
+        for sub in subscriptions:
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+            if taken is not None:
+                sub.callback(taken[0])
+                took = True

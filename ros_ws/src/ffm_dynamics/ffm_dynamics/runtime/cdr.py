@@ -1,0 +1,116 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The node's inputs read straight from the CDR bytes a raw subscription or a bag holds.
+
+Building the Python message objects costs more than the rest of the input path at 1 kHz, so
+the two input types are decoded here into :mod:`ffm_dynamics.runtime.inputs` types, with
+``struct`` and NumPy only (no ROS module).
+
+CDR (OMG XCDR version 1, what the ROS 2 middlewares put on the wire and rosbag2 stores):
+a 4-byte encapsulation header, then the fields in order, each aligned to its own size
+(at most 8) counted from the end of the header; a string is a uint32 length counting its
+NUL, then the bytes; a sequence is a uint32 count, then the elements (an empty one has no
+padding). Odometry's tail is 85 doubles in one run: pose (7), its covariance (36), twist
+(6), its covariance (36).
+"""
+
+import struct
+
+import numpy as np
+
+from .inputs import BaseStateInput, InputError, JointStateInput
+
+__all__ = ['base_state_from_cdr', 'joint_state_from_cdr', 'stamp_ns_from_cdr']
+
+# The readers of each byte order, by encapsulation id: (uint32, stamp (int32, uint32), float64).
+_FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 'iI'),
+                            np.dtype(endian + 'f8'))
+            for encapsulation, endian in ((b'\x00\x01', '<'), (b'\x00\x00', '>'))}
+_ODOMETRY_DOUBLES = 7 + 36 + 6 + 36
+
+
+class _CdrReader:
+    """Reads XCDR1 fields one after the other; raises ``ValueError`` past the end."""
+
+    __slots__ = ('buf', 'pos', 'u32', 'stamp', 'f8')
+
+    def __init__(self, raw: bytes):
+        formats = _FORMATS.get(bytes(raw[0:2]))
+        if formats is None:
+            raise ValueError(f'CDR encapsulation {bytes(raw[0:2]).hex()} is not XCDR1 '
+                             '(00 01 little endian, 00 00 big endian)')
+        self.buf = raw
+        self.pos = 4
+        self.u32, self.stamp, self.f8 = formats
+
+    def align(self, size):
+        self.pos += -(self.pos - 4) % size
+
+    def header_stamp_ns(self) -> int:
+        self.align(4)
+        sec, nanosec = self.stamp.unpack_from(self.buf, self.pos)
+        self.pos += 8
+        return sec * 1_000_000_000 + nanosec
+
+    def count(self) -> int:
+        self.align(4)
+        (n,) = self.u32.unpack_from(self.buf, self.pos)
+        self.pos += 4
+        if n > len(self.buf) - self.pos:
+            raise ValueError(f'a length of {n} runs past the end of {len(self.buf)} bytes')
+        return n
+
+    def string(self) -> str:
+        n = self.count()
+        start = self.pos
+        self.pos += n
+        return str(self.buf[start:start + max(n - 1, 0)], 'utf-8')
+
+    def doubles(self, n) -> np.ndarray:
+        if n == 0:
+            return np.empty(0)
+        self.align(8)
+        values = np.frombuffer(self.buf, self.f8, n, self.pos)
+        self.pos += 8 * n
+        return values.astype(np.float64, copy=False)
+
+
+def _malformed(what, raw, exc) -> InputError:
+    return InputError(f'{what}_malformed', f'{what} CDR ({len(raw)} bytes) does not decode: '
+                      f'{exc}')
+
+
+def stamp_ns_from_cdr(raw: bytes) -> int:
+    """``header.stamp`` [ns] of any message whose first field is a ``std_msgs/Header``, from
+    its CDR bytes; :class:`~ffm_dynamics.runtime.inputs.InputError` if they are bad."""
+    try:
+        return _CdrReader(raw).header_stamp_ns()
+    except (ValueError, struct.error) as exc:
+        raise _malformed('header', raw, exc) from None
+
+
+def joint_state_from_cdr(raw: bytes) -> JointStateInput:
+    """A ``sensor_msgs/JointState`` from its CDR bytes; ``InputError`` if they are bad."""
+    try:
+        r = _CdrReader(raw)
+        stamp_ns = r.header_stamp_ns()
+        r.string()  # header.frame_id
+        name = tuple(r.string() for _ in range(r.count()))
+        position = r.doubles(r.count())
+        velocity = r.doubles(r.count())
+        r.doubles(r.count())  # effort: its length is part of a well-formed message
+    except (ValueError, struct.error, UnicodeDecodeError) as exc:
+        raise _malformed('joint_state', raw, exc) from None
+    return JointStateInput(stamp_ns, name, position, velocity)
+
+
+def base_state_from_cdr(raw: bytes) -> BaseStateInput:
+    """A ``nav_msgs/Odometry`` from its CDR bytes; ``InputError`` if they are bad."""
+    try:
+        r = _CdrReader(raw)
+        stamp_ns = r.header_stamp_ns()
+        frame_id = r.string()
+        r.string()  # child_frame_id: the base frame, which the robot model names
+        values = r.doubles(_ODOMETRY_DOUBLES)
+    except (ValueError, struct.error, UnicodeDecodeError) as exc:
+        raise _malformed('base_state', raw, exc) from None
+    return BaseStateInput(stamp_ns, frame_id, values[0:3], values[3:7], values[43:49])

@@ -1,0 +1,177 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The dynamics driver both the node and ``ffm-analyze`` run: inputs in, outputs out.
+
+Transport-free (no ROS module): the node (:mod:`ffm_dynamics.nodes.dynamics_node`) hands it the
+CDR bytes its raw subscriptions take, the offline analyser (:mod:`ffm_dynamics.bag.analysis`)
+those of a bag's messages, either may hand it decoded :mod:`ffm_dynamics.runtime.inputs`
+instead. For each input it returns what to do: :class:`Served` (a core ``Tick`` to write the
+outputs from), :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state
+before the first valid base state: nothing is wrong, nothing to publish) or None (nothing to
+report). It owns the rule of :mod:`ffm_dynamics.runtime.pairing`, the rejection counters and
+rates of :class:`~ffm_dynamics.runtime.health.Health`, the world frame of the outputs and the
+decimation of ``reduced_dynamics``.
+
+Rejection reasons: those of :class:`~ffm_dynamics.runtime.inputs.InputError` and of the pairing,
+``base_state_<reason>`` and ``joint_state_<reason>`` for a state the core refuses
+(:class:`~ffm_dynamics.core.InvalidStateError`), ``stale_joint_state`` in timer mode, and
+``numerical_failure`` for any other exception of the core's step (a LAPACK routine that did
+not converge, say): the session then serves the next input as usual.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ffm_dynamics.core import InvalidStateError, Tick
+
+from .cdr import base_state_from_cdr, joint_state_from_cdr
+from .health import Health
+from .inputs import BaseStateInput, InputError, JointStateInput
+from .pairing import InputPairing
+
+__all__ = ['Rejected', 'Served', 'Session', 'TICK_MODES', 'Waiting']
+
+#: ``joint_state``: a tick per joint state; ``timer``: a tick per :meth:`Session.on_timer`.
+TICK_MODES = ('joint_state', 'timer')
+
+
+@dataclass(frozen=True, slots=True)
+class Served:
+    """A tick to publish: the outputs of ``tick``, stamped ``stamp_ns``."""
+
+    tick: Tick
+    stamp_ns: int
+    """The joint state's ``header.stamp`` [ns]."""
+    world_frame: str
+    """``header.frame_id`` of ``reduced_dynamics``: the frame of ``v_c``."""
+    reduced_dynamics: bool
+    """Whether ``reduced_dynamics`` is due on this tick (every ``decimation``-th)."""
+    q_base: np.ndarray
+    """(7,) the base part of the ``q`` the tick used: position [m], quaternion xyzw (world)."""
+    v_base: np.ndarray
+    """(6,) the base part of the ``v`` the tick used: twist in the base frame [m/s, rad/s]."""
+    q_arm: np.ndarray
+    """(n,) the arm joint positions the tick used [rad or m], in the robot's joint order."""
+
+
+@dataclass(frozen=True, slots=True)
+class Rejected:
+    """An input refused; already counted under ``reason`` in :attr:`Session.health`."""
+
+    reason: str
+    detail: str
+
+
+@dataclass(frozen=True, slots=True)
+class Waiting:
+    """A joint state that came before the first valid base state (counted, not rejected)."""
+
+    first: bool
+    """True for the first such joint state of the session (the node logs it once)."""
+
+
+Outcome = Served | Rejected | Waiting | None
+
+
+class Session:
+    """Pair, validate and tick; count everything in :attr:`health`.
+
+    ``core`` is a :class:`~ffm_dynamics.core.DynamicsCore` of the robot whose arm joints are
+    ``joint_names``; ``world_frame`` is the frame of ``v_c`` until a base state names one;
+    ``stale_timeout`` [s] as in :mod:`ffm_dynamics.runtime.pairing` (and, in timer mode, the
+    largest age of the held joint state); ``decimation`` [ticks] the period of
+    ``reduced_dynamics``.
+    ``health`` carries the counters on from an earlier session (a node whose model was
+    rebuilt); by default they start afresh at ``start_ns``.
+    """
+
+    def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
+                 decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0,
+                 health: Health | None = None):
+        if tick_mode not in TICK_MODES:
+            raise ValueError(f'tick_mode {tick_mode!r} is not one of {TICK_MODES}')
+        self.pairing = InputPairing(core, joint_names, stale_timeout)
+        self.health = Health(start_ns) if health is None else health
+        self.health.waiting_for = 'base_state'
+        self.world_frame = world_frame
+        self.stale_timeout = stale_timeout
+        self.decimation = decimation
+        self.tick_mode = tick_mode
+        self._decimation_count = 0
+        self._held = None
+
+    def _reject(self, reason: str, detail: str) -> Rejected:
+        self.health.reject(reason, detail)
+        return Rejected(reason, detail)
+
+    def base_state(self, message: bytes | BaseStateInput) -> Rejected | None:
+        """Take a base state (``nav_msgs/Odometry`` CDR bytes, or decoded).
+
+        Returns None when it is in force, or a :class:`Rejected`: refused (the previous one
+        stays in force), or kept but reported (``stamp_backwards``: a new timeline).
+        """
+        self.health.received('base_state')
+        try:
+            base = message if isinstance(message, BaseStateInput) else base_state_from_cdr(
+                message)
+            notice = self.pairing.accept_base(base)
+        except InputError as exc:
+            return self._reject(exc.reason, str(exc))
+        except InvalidStateError as exc:
+            return self._reject(f'base_state_{exc.reason}', str(exc))
+        self.health.waiting_for = ''
+        if base.frame_id:
+            self.world_frame = base.frame_id
+        if notice is not None:
+            return self._reject(notice.reason, str(notice))
+        return None
+
+    def joint_state(self, message: bytes | JointStateInput) -> Outcome:
+        """Take a joint state (``sensor_msgs/JointState`` CDR bytes, or decoded).
+
+        In ``joint_state`` tick mode, tick on it; in ``timer`` mode, hold it for the next
+        :meth:`on_timer` (returns None, or :class:`Rejected` if it does not decode).
+        """
+        self.health.received('joint_states')
+        try:
+            joints = message if isinstance(message, JointStateInput) else joint_state_from_cdr(
+                message)
+        except InputError as exc:
+            return self._reject(exc.reason, str(exc))
+        if self.tick_mode == 'timer':
+            self._held = joints
+            return None
+        return self._tick(joints)
+
+    def on_timer(self, now_ns: int) -> Outcome:
+        """Timer mode: tick on the latest joint state if it is at most ``stale_timeout`` old
+        at ``now_ns`` [ns, the clock of the stamps]; None before any joint state."""
+        joints = self._held
+        if joints is None:
+            return None
+        age_ns = now_ns - joints.stamp_ns
+        if age_ns > self.stale_timeout * 1e9:
+            return self._reject('stale_joint_state',
+                                f'latest joint_states is {age_ns * 1e-9:.3f} s old')
+        return self._tick(joints)
+
+    def _tick(self, joints: JointStateInput) -> Outcome:
+        try:
+            tick = self.pairing.tick(joints)
+        except InputError as exc:
+            if exc.reason != 'no_base_state':
+                return self._reject(exc.reason, str(exc))
+            self.health.wait()
+            return Waiting(first=self.health.waited == 1)
+        except InvalidStateError as exc:
+            return self._reject(f'joint_state_{exc.reason}', str(exc))
+        except Exception as exc:  # noqa: BLE001 - nothing in a tick may end the session
+            return self._reject('numerical_failure', f'{type(exc).__name__}: {exc}')
+        self.health.ticked(tick)
+        self._decimation_count += 1
+        due = self._decimation_count >= self.decimation
+        if due:
+            self._decimation_count = 0
+        q_base, v_base = self.pairing.tick_base
+        return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base,
+                      self.pairing.tick_positions)

@@ -1,0 +1,152 @@
+# SPDX-License-Identifier: Apache-2.0
+"""The driver shared by the node and ffm-analyze, in-process: outcomes, counts, frames.
+
+A tick's numbers are checked against a fresh core stepped on the same state; what the
+session adds (which outcome, which counter, which frame, which tick is decimated) is
+checked against the rules it documents.
+"""
+
+import math
+
+import numpy as np
+import pytest
+from rclpy.serialization import serialize_message
+
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore
+from ffm_dynamics.runtime.health import Level
+from ffm_dynamics.runtime.session import Served, Session, Waiting
+from helpers import lapack_failure
+from helpers.decoded_inputs import MS, T0, base_input, joint_input, state
+from helpers.robot_io import joint_state, odometry
+
+
+def _session(core, robot, **kwargs):
+    options = dict(world_frame="world", stale_timeout=0.1)
+    options.update(kwargs)
+    return Session(core, robot.joint_names, **options)
+
+
+def test_a_joint_state_before_the_first_base_state_waits_and_is_not_a_rejection(core, robot):
+    session = _session(core, robot)
+    q, v = state(robot)
+    assert session.joint_state(joint_input(robot, q, v, T0)) == Waiting(first=True)
+    assert session.joint_state(joint_input(robot, q, v, T0 + MS)) == Waiting(first=False)
+    report = session.health.report(T0)
+    assert not session.health.rejected
+    assert (report.level, report.message) == (Level.WARN, "waiting for base_state")
+    assert dict(report.values)["joint_states_before_base_state"] == "2"
+    assert session.base_state(base_input(q, v, T0 + 2 * MS)) is None
+    assert isinstance(session.joint_state(joint_input(robot, q, v, T0 + 2 * MS)), Served)
+    assert dict(session.health.report(T0 + 10 * MS).values)["waiting_for"] == "nothing"
+
+
+def test_a_served_tick_is_the_core_s_tick_of_the_pair_stamped_with_the_joint_state(core, robot):
+    session = _session(core, robot)
+    q, v = state(robot)
+    session.base_state(base_input(q, v, T0))
+    served = session.joint_state(joint_input(robot, q, v, T0 + MS))
+    reference = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"]).step(q, v)
+    assert served.stamp_ns == T0 + MS
+    np.testing.assert_array_equal(served.tick.gamma, reference.gamma)
+    assert session.health.ticks == 1
+
+
+def test_a_served_tick_carries_the_base_state_it_was_paired_with(core, robot):
+    """Base states at 10, 20, 30 ms (at x = 0.1, 0.2, 0.3 m, moving at 0.1, 0.2, 0.3 m/s):
+    the joint state of 15 ms ticks with the 10 ms one, whose q and v base parts the outcome
+    carries (exactly: they are the float64 values accepted)."""
+    session = _session(core, robot)
+    for k in (1, 2, 3):
+        q, v = state(robot, base_x=0.1 * k, base_vx=0.1 * k)
+        session.base_state(base_input(q, v, T0 + 10 * k * MS))
+    q, v = state(robot, base_x=0.1, base_vx=0.1)
+    served = session.joint_state(joint_input(robot, q, v, T0 + 15 * MS))
+    np.testing.assert_array_equal(served.q_base, q[0:7])
+    np.testing.assert_array_equal(served.v_base, v[0:6])
+
+
+def test_cdr_bytes_give_the_same_outcome_as_decoded_inputs(core, robot):
+    q, v = state(robot)
+    by_bytes, decoded = _session(core, robot), _session(
+        DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"]), robot)
+    by_bytes.base_state(serialize_message(odometry(q, v, T0)))
+    decoded.base_state(base_input(q, v, T0))
+    a = by_bytes.joint_state(serialize_message(joint_state(robot.joint_names, q, v, T0)))
+    b = decoded.joint_state(joint_input(robot, q, v, T0))
+    np.testing.assert_array_equal(a.tick.m_hat, b.tick.m_hat)
+    assert by_bytes.joint_state(b"\x00\x01\x00\x00\x01").reason == "joint_state_malformed"
+    assert by_bytes.health.rejected == {"joint_state_malformed": 1}
+
+
+def test_rejections_carry_the_input_s_prefix_and_are_counted(core, robot):
+    session = _session(core, robot)
+    q, v = state(robot)
+    session.base_state(base_input(q, v, T0))
+    bad_base = base_input(q, v, T0 + MS)
+    bad_base.quaternion[:] = 0.0
+    assert session.base_state(bad_base).reason == "base_state_quaternion"
+    bad_joints = joint_input(robot, q, v, T0 + MS)
+    bad_joints.velocity[2] = math.inf
+    assert session.joint_state(bad_joints).reason == "joint_state_nan"
+    stale = session.joint_state(joint_input(robot, q, v, T0 + 500 * MS))
+    assert stale.reason == "stale_base_state"
+    assert session.health.rejected == {"base_state_quaternion": 1, "joint_state_nan": 1,
+                                       "stale_base_state": 1}
+    report = session.health.report(T0 + 1000 * MS)
+    assert report.level == Level.WARN and report.message == "3 input(s) rejected"
+    assert dict(report.values)["rejected.stale_base_state"] == "1"
+
+
+def test_the_output_frame_follows_the_base_state_s_frame_id(core, robot):
+    session = _session(core, robot)
+    q, v = state(robot)
+    session.base_state(base_input(q, v, T0, frame_id=""))
+    assert session.joint_state(joint_input(robot, q, v, T0)).world_frame == "world"
+    session.base_state(base_input(q, v, T0 + MS, frame_id="odom"))
+    assert session.joint_state(joint_input(robot, q, v, T0 + MS)).world_frame == "odom"
+    session.base_state(base_input(q, v, T0 + 2 * MS, frame_id=""))
+    assert session.joint_state(joint_input(robot, q, v, T0 + 2 * MS)).world_frame == "odom"
+
+
+def test_reduced_dynamics_is_due_every_decimation_th_tick_from_the_first(core, robot):
+    session = _session(core, robot, decimation=3)
+    q, v = state(robot)
+    session.base_state(base_input(q, v, T0))
+    due = [session.joint_state(joint_input(robot, q, v, T0 + k * MS)).reduced_dynamics
+           for k in range(7)]
+    assert due == [False, False, True, False, False, True, False]
+
+
+def test_timer_mode_holds_the_latest_joint_state_and_refuses_it_when_stale(core, robot):
+    session = _session(core, robot, tick_mode="timer")
+    q, v = state(robot)
+    assert session.on_timer(T0) is None
+    session.base_state(base_input(q, v, T0))
+    assert session.joint_state(joint_input(robot, q, v, T0)) is None
+    first, second = session.on_timer(T0 + 10 * MS), session.on_timer(T0 + 20 * MS)
+    assert (first.stamp_ns, second.stamp_ns) == (T0, T0)
+    assert second.tick.ticks_in_tier == 2
+    assert session.on_timer(T0 + 200 * MS).reason == "stale_joint_state"
+
+
+def test_a_lapack_failure_is_counted_and_the_next_input_served(robot):
+    failing = [True]
+    installed = lapack_failure.install(lambda: failing[0])
+    try:
+        session = _session(DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"]), robot)
+    finally:
+        installed.restore()  # the core keeps the failing routines; later cores do not
+    q, v = state(robot)
+    session.base_state(base_input(q, v, T0))
+    failed = session.joint_state(joint_input(robot, q, v, T0 + MS))
+    assert failed.reason == "numerical_failure" and "LinAlgError" in failed.detail
+    assert installed.failed >= 1
+    assert session.health.rejected == {"numerical_failure": 1}
+    failing[0] = False
+    served = session.joint_state(joint_input(robot, q, v, T0 + 2 * MS))
+    assert isinstance(served, Served) and math.isfinite(served.tick.sigma_g)
+
+
+def test_an_unknown_tick_mode_is_refused(core, robot):
+    with pytest.raises(ValueError, match="tick_mode"):
+        _session(core, robot, tick_mode="sometimes")
