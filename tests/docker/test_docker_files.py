@@ -25,7 +25,7 @@ DOCKERIGNORE = REPO / ".dockerignore"
 MAKEFILE = REPO / "Makefile"
 SETUP_PY = REPO / "ros_ws" / "src" / "ffm_dynamics" / "setup.py"
 MSG_DIR = REPO / "ros_ws" / "src" / "ffm_dynamics_msgs" / "msg"
-NODE_PY = REPO / "ros_ws" / "src" / "ffm_dynamics" / "ffm_dynamics" / "node.py"
+NODE_PY = REPO / "ros_ws" / "src" / "ffm_dynamics" / "ffm_dynamics" / "nodes" / "dynamics_node.py"
 SERVICES = ("sim", "dynamics", "monitor")
 # Host build outputs that must not reach the image (it makes its own).
 MUST_IGNORE = (".venv", "ros_ws/build", "ros_ws/install", "ros_ws/log", "demo_output")
