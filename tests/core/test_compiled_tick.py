@@ -37,11 +37,13 @@ KAPPA_FREE = 10.0
 # so only what precedes the inverse is compared (and test_robustness checks finiteness).
 KAPPA_SINGULAR = 1e6
 EXACT_FIELDS = ('tier', 'ticks_in_tier', 'frozen', 'freeze_unavailable', 'sigma_c2',
-                'sigma_c3', 'lambda_j')
+                'sigma_c3', 'lambda_j', 'ee_frames', 'r', 'limiting_ee')
 # Computed before any inverse: round-off of their own magnitude at every state.
 MAP_FIELDS = ('mass', 'p_bc', 'jbar_v', 'v_c', 'nu_e_oplus', 'j_oplus', 'gamma', 'gamma_dot',
               'm', 'c', 'ee_position_com', 'ee_rotation', 'sigma_max', 'j_oplus_inv', 'n_hat',
-              'k_hat')
+              'k_hat', 'ee_positions_com', 'ee_rotations', 'n_basis', 'k_basis')
+# Singular values: LAPACK's backward error is eps * sigma_max, whatever sigma_min is.
+SIGMA_FIELDS = ('sigma_g', 'sigma_min_j', 'ee_sigma_block', 'ee_sigma_held')
 
 
 def _rel(a, b, scale=None):
@@ -59,15 +61,14 @@ def _assert_ticks_match(compiled, reference, v):
         assert getattr(compiled, name) == getattr(reference, name), name
     for name in MAP_FIELDS:
         assert _rel(getattr(compiled, name), getattr(reference, name)) < ROUND_OFF, name
-    # Singular values: LAPACK's backward error is eps * sigma_max, whatever sigma_min is.
-    for name in ('sigma_g', 'sigma_min_j'):
+    for name in SIGMA_FIELDS:
         assert _rel(getattr(compiled, name), getattr(reference, name),
                     reference.sigma_max) < ROUND_OFF, name
     if reference.kappa >= KAPPA_SINGULAR:
         return
     tol = ROUND_OFF * max(1.0, reference.kappa / KAPPA_FREE)
-    for name in fields - set(EXACT_FIELDS) - set(MAP_FIELDS) - {
-            'sigma_g', 'sigma_min_j', 'c_c', 'decoupling_residual', 'zeta'}:
+    for name in fields - set(EXACT_FIELDS) - set(MAP_FIELDS) - set(SIGMA_FIELDS) - {
+            'c_c', 'decoupling_residual', 'zeta', 'zetas'}:
         assert _rel(getattr(compiled, name), getattr(reference, name)) < tol, name
     # c_c and the residual are round-off themselves: against C_hat's scale, and absolute.
     c_scale = np.max(np.abs(reference.c_hat))
@@ -76,6 +77,9 @@ def _assert_ticks_match(compiled, reference, v):
     # zeta = z_a^T v: a dot product, whose round-off is relative to |z_a| |v|.
     zeta_scale = np.linalg.norm(reference.z_a) * np.linalg.norm(v)
     assert abs(compiled.zeta - reference.zeta) <= tol * max(zeta_scale, 1e-300)
+    zetas_scale = np.linalg.norm(reference.z_basis, axis=0) * np.linalg.norm(v)
+    assert np.all(np.abs(compiled.zetas - reference.zetas)
+                  <= tol * np.maximum(zetas_scale, 1e-300))
 
 
 def _lockstep(case, thresholds, sequence, reset_each=False):

@@ -24,6 +24,8 @@ from ffm_dynamics.core.state import MAX_ABS_VALUE
 def _assert_all_finite(tick):
     for field in dataclasses.fields(tick):
         value = getattr(tick, field.name)
+        if field.name == 'ee_frames':  # names, not numbers
+            continue
         assert np.all(np.isfinite(np.asarray(value, dtype=float))), field.name
 
 

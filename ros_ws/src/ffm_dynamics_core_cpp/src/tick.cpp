@@ -4,10 +4,11 @@
 // with Boost.Python (the library Pinocchio's own bindings use, so that a pinocchio.Model from
 // Python is read directly). The stages and their names follow the NumPy reference,
 // ffm_dynamics/core/reference.py, and docs/theory.md:
-//   coordinated_maps   M, C, Gamma, Gamma_dot           theory.md §Coordinated map Gamma
+//   coordinated_maps   M, C, Gamma, Gamma_dot (m EEs)   theory.md §Coordinated map Gamma
 //   conditioning       SVD of J_oplus, sigma_G, tier    theory.md §Conditioning
+//   ee_conditioning    per-EE block and held sigma_min  theory.md §Conditioning
 //   j_oplus_inverse    exact / damped / frozen inverse  theory.md §Three-tier damped inverse
-//   self_motion_ruler  n_hat, k_hat, z_a, z_a_dot       theory.md §Self-motion basis
+//   self_motion_ruler  N_hat, K_hat, Z_a, Z_a_dot       theory.md §Self-motion basis
 //   reduced_dynamics   Gamma_ext^-1, M_hat, C_hat       theory.md §Reduced equations of motion
 // Frames and units as in the reference: base twist in the base frame, world axes for the CoM,
 // LOCAL EE Jacobian; SI units. The SVDs are LAPACK's dgesvd (dgesdd if it fails), the very
@@ -20,6 +21,7 @@
 #include <numpy/arrayobject.h>
 
 #include <Eigen/Core>
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 
 #include <pinocchio/algorithm/centroidal.hpp>
@@ -34,6 +36,7 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 namespace bp = boost::python;
 using Eigen::Index;
@@ -214,27 +217,69 @@ const char * const kFieldNames[] = {
   "nu_e_oplus", "zeta", "j_oplus", "j_oplus_inv", "gamma", "gamma_dot", "gamma_ext",
   "gamma_ext_dot", "gamma_ext_inv", "m", "c", "m_hat", "c_hat", "m_breve", "c_breve", "c_c",
   "decoupling_residual", "n_hat", "k_hat", "z_a", "mu_k", "ruler_alignment",
-  "ee_position_com", "ee_rotation"};
+  "ee_position_com", "ee_rotation", "ee_frames", "r", "ee_positions_com", "ee_rotations",
+  "ee_sigma_block", "ee_sigma_held", "limiting_ee", "n_basis", "k_basis", "z_basis",
+  "mu_k_matrix", "zetas", "ruler_sigma_min"};
 constexpr int kFieldCount = sizeof(kFieldNames) / sizeof(kFieldNames[0]);
+
+// The EE frame indices: one int, or a sequence of them.
+std::vector<pinocchio::FrameIndex> frame_ids(const bp::object & ids, int nframes)
+{
+  std::vector<long> raw;
+  bp::extract<long> one(ids);
+  if (one.check()) {
+    raw.push_back(one());
+  } else {
+    const long count = bp::len(ids);
+    for (long i = 0; i < count; ++i) {
+      raw.push_back(bp::extract<long>(ids[i])());
+    }
+  }
+  if (raw.empty()) {
+    throw std::invalid_argument("at least one end-effector frame expected");
+  }
+  std::vector<pinocchio::FrameIndex> out;
+  for (const long id : raw) {
+    if (id < 0 || id >= nframes) {
+      throw std::invalid_argument("end-effector frame index out of range");
+    }
+    out.push_back(static_cast<pinocchio::FrameIndex>(id));
+  }
+  return out;
+}
 
 class CompiledTick
 {
 public:
-  CompiledTick(const bp::object & model, int ee_frame_id, const bp::object & tiers)
+  CompiledTick(const bp::object & model, const bp::object & ee_frame_ids, const bp::object & tiers)
   : model_(bp::extract<const pinocchio::Model &>(model)()),
     data_(model_),
-    fid_(static_cast<pinocchio::FrameIndex>(ee_frame_id)),
+    fids_(frame_ids(ee_frame_ids, model_.nframes)),
     nv_(model_.nv),
     n_(model_.nv - 6),
-    ne_(model_.nv - 6 == 7 ? model_.nv : 12),
-    svd_j_(6, model_.nv - 6, true),
-    svd_g_(12, model_.nv, false)
+    m_(static_cast<Index>(fids_.size())),
+    g_(6 + 6 * m_),
+    r_(model_.nv - 6 - 6 * m_),
+    svd_j_(6 * m_, std::max<Index>(model_.nv - 6, 1), true),
+    svd_g_(6 + 6 * m_, model_.nv, false),
+    svd_block_(6, std::max<Index>(model_.nv - 6, 1), false),
+    svd_others_(std::max<Index>(6 * m_ - 6, 1), std::max<Index>(model_.nv - 6, 1), true),
+    svd_held_(6, std::max<Index>(model_.nv - 6 * m_, 6), false),
+    svd_r_(std::max<Index>(r_, 1), std::max<Index>(r_, 1), true)
   {
-    if (n_ != 6 && n_ != 7) {
-      throw std::invalid_argument("an arm of 6 or 7 joints expected");
+    if (r_ < 0) {
+      throw std::invalid_argument(
+        std::to_string(m_) + " end effector(s) need at least " + std::to_string(6 * m_) +
+        " arm joints; the model has n = " + std::to_string(n_) + " (r = n - 6 m = " +
+        std::to_string(r_) + " < 0)");
     }
-    if (ee_frame_id < 0 || fid_ >= static_cast<pinocchio::FrameIndex>(model_.nframes)) {
-      throw std::invalid_argument("end-effector frame index out of range");
+    for (Index i = 0; i < m_; ++i) {
+      for (Index k = 0; k < i; ++k) {
+        if (fids_[i] == fids_[k]) {
+          throw std::invalid_argument("end-effector frame " + model_.frames[fids_[i]].name +
+                                      " given twice");
+        }
+      }
     }
     for (int i = 0; i < 3; ++i) {
       tiers_[i] = bp::object(tiers[i]);
@@ -246,13 +291,22 @@ public:
     for (int i = 0; i < kFieldCount; ++i) {
       keys_[i] = bp::object(bp::handle<>(PyUnicode_InternFromString(kFieldNames[i])));
     }
+    bp::list names;
+    for (const auto fid : fids_) {
+      names.append(model_.frames[fid].name);
+    }
+    ee_frames_ = bp::tuple(names);
     npy_intp zero[1] = {0};
     empty_.reset(PyArray_SimpleNew(1, zero, NPY_DOUBLE));
     make_read_only(empty_.get());
     j_e_.setZero(6, nv_);
     dj_e_.setZero(6, nv_);
-    gamma_ext_.setZero(ne_, nv_);
-    gamma_ext_dot_.setZero(ne_, nv_);
+    gamma_ext_.setZero(nv_, nv_);
+    gamma_ext_dot_.setZero(nv_, nv_);
+    positions_.setZero(m_, 3);
+    rotations_.resize(m_);
+    block_.setZero(m_);
+    held_.setZero(m_);
     reset();
   }
 
@@ -271,9 +325,9 @@ public:
     has_n_prev_ = false;
     has_freeze_ = false;
     freeze_j_inv_obj_.reset(nullptr);
-    freeze_n_obj_.reset(nullptr);
-    freeze_k_obj_.reset(nullptr);
-    freeze_z_obj_.reset(nullptr);
+    for (auto & obj : freeze_objs_) {
+      obj.reset(nullptr);
+    }
   }
 
   // One tick; returns the dict of Tick's fields (the tier as the Python Tier member).
@@ -285,18 +339,19 @@ public:
 
     coordinated_maps(q, v);
     conditioning();
+    ee_conditioning();
     const bool frozen = tier_now_ == kFrozen;
     j_oplus_inverse(frozen);
-    double alpha = 1.0;
-    if (n_ == 7) {
-      alpha = self_motion_ruler(frozen);
+    alpha_sigma_ = alignment_ = 1.0;
+    if (r_ > 0) {
+      self_motion_ruler(frozen);
     }
-    reduced_dynamics(alpha);
+    reduced_dynamics();
 
-    double mu_k = 0.0, zeta = 0.0;
-    if (n_ == 7) {
-      mu_k = m_hat_(12, 12);
-      zeta = gamma_ext_.row(12).dot(v);
+    if (r_ > 0) {
+      zetas_.noalias() = gamma_ext_.bottomRows(r_) * v;
+    } else {
+      zetas_.resize(0);
     }
     if (tier_now_ == tier_) {
       ++ticks_in_tier_;
@@ -304,12 +359,12 @@ public:
       tier_ = tier_now_;
       ticks_in_tier_ = 1;
     }
-    return fields(frozen, alpha, mu_k, zeta);
+    return fields(frozen);
   }
 
-  // The part of a tick no implementation avoids, all in C++: the five Pinocchio calls at
-  // (q, v) and the two SVDs (of the last tick's J_oplus and Gamma). What `make bench` reports
-  // as the compiled floor.
+  // The part of a tick no implementation avoids, all in C++: the Pinocchio calls at (q, v)
+  // and the two SVDs (of the last tick's J_oplus and Gamma). What `make bench` reports as the
+  // compiled floor.
   void unavoidable(const bp::object & q_obj, const bp::object & v_obj)
   {
     bp::object q_keep, v_keep;
@@ -318,16 +373,19 @@ public:
     pinocchio::crba(model_, data_, q);
     pinocchio::computeCoriolisMatrix(model_, data_, q, v);
     pinocchio::computeCentroidalMapTimeVariation(model_, data_, q, v);
-    pinocchio::getFrameJacobian(model_, data_, fid_, pinocchio::LOCAL, j_e_);
-    pinocchio::getFrameJacobianTimeVariation(model_, data_, fid_, pinocchio::LOCAL, dj_e_);
-    svd_j_.compute(gamma_ext_.block(6, 6, 6, n_));
-    svd_g_.compute(gamma_ext_.topRows(12));
+    for (const auto fid : fids_) {
+      pinocchio::getFrameJacobian(model_, data_, fid, pinocchio::LOCAL, j_e_);
+      pinocchio::getFrameJacobianTimeVariation(model_, data_, fid, pinocchio::LOCAL, dj_e_);
+    }
+    svd_j_.compute(gamma_ext_.block(6, 6, 6 * m_, n_));
+    svd_g_.compute(gamma_ext_.topRows(g_));
   }
 
 private:
-  // theory.md §Dynamics and §Coordinated map Gamma: the five Pinocchio calls, then Gamma and
-  // Gamma_dot from Jcom = Ag[:3] / m and the LOCAL EE Jacobian, R_wb = Jcom[:, :3],
-  // R_eb = J_e[:3, :3], Gamma[6:12] = J_e - [R_ec; 0] Jcom, and the transport term of d/dt R_ec.
+  // theory.md §Dynamics and §Coordinated map Gamma: the Pinocchio calls, then Gamma and
+  // Gamma_dot from Jcom = Ag[:3] / m and the LOCAL EE Jacobians, R_wb = Jcom[:, :3],
+  // R_eib = J_ei[:3, :3], EE i's rows J_ei - [R_eic; 0] Jcom, and the transport term of
+  // d/dt R_eic.
   template <typename Q, typename V>
   void coordinated_maps(const Q & q, const V & v)
   {
@@ -337,13 +395,6 @@ private:
       mass_matrix_.transpose().triangularView<Eigen::StrictlyLower>();
     coriolis_ = pinocchio::computeCoriolisMatrix(model_, data_, q, v);
     pinocchio::computeCentroidalMapTimeVariation(model_, data_, q, v);
-    j_e_.setZero();
-    dj_e_.setZero();
-    pinocchio::getFrameJacobian(model_, data_, fid_, pinocchio::LOCAL, j_e_);
-    pinocchio::getFrameJacobianTimeVariation(model_, data_, fid_, pinocchio::LOCAL, dj_e_);
-    const pinocchio::SE3 & ee = data_.oMf[fid_];
-    ee_position_com_ = ee.translation() - data_.com[0];
-    ee_rotation_ = ee.rotation();
 
     const double inv_mass = 1.0 / mass_;
     auto jcom = gamma_ext_.topRows(3);
@@ -351,21 +402,32 @@ private:
     gamma_ext_dot_.topRows(3) = data_.dAg.topRows(3) * inv_mass;
     gamma_ext_.block(3, 0, 3, nv_).setZero();
     gamma_ext_.block(3, 3, 3, 3).setIdentity();
-    gamma_ext_.middleRows(6, 6) = j_e_;
-    gamma_ext_dot_.middleRows(6, 6) = dj_e_;
-    if (n_ == 7) {
-      gamma_ext_.row(12).setZero();
-      gamma_ext_dot_.row(12).setZero();
+    if (r_ > 0) {
+      gamma_ext_.bottomRows(r_).setZero();
+      gamma_ext_dot_.bottomRows(r_).setZero();
     }
     const Matrix3 r_bw = jcom.leftCols(3).transpose();
     jb0_.noalias() = r_bw * jcom;  // [E, -p_bc^x, Jbar_v]
     jb1_.noalias() = r_bw * gamma_ext_dot_.topRows(3);
-    const Matrix3 r_eb = j_e_.topLeftCorner(3, 3);
-    r_ec_jcom_.noalias() = r_eb * jb0_;  // R_ec Jcom, R_ec = R_eb R_bw
-    gamma_ext_.middleRows(6, 3) -= r_ec_jcom_;
-    gamma_ext_dot_.middleRows(6, 3).noalias() -= r_eb * jb1_;
-    nu_.noalias() = gamma_ext_.topRows(12) * v;  // [v_c; w_b; nu_e_oplus]
-    gamma_ext_dot_.middleRows(6, 3).noalias() += skew(nu_.segment<3>(9)) * r_ec_jcom_;
+    for (Index i = 0; i < m_; ++i) {
+      const Index row = 6 + 6 * i;
+      j_e_.setZero();
+      dj_e_.setZero();
+      pinocchio::getFrameJacobian(model_, data_, fids_[i], pinocchio::LOCAL, j_e_);
+      pinocchio::getFrameJacobianTimeVariation(model_, data_, fids_[i], pinocchio::LOCAL, dj_e_);
+      gamma_ext_.middleRows(row, 6) = j_e_;
+      gamma_ext_dot_.middleRows(row, 6) = dj_e_;
+      const Matrix3 r_eb = j_e_.topLeftCorner(3, 3);
+      r_ec_jcom_.noalias() = r_eb * jb0_;  // R_eic Jcom, R_eic = R_eib R_bw
+      gamma_ext_.middleRows(row, 3) -= r_ec_jcom_;
+      gamma_ext_dot_.middleRows(row, 3).noalias() -= r_eb * jb1_;
+      const Eigen::Vector3d w_e = j_e_.bottomRows(3) * v;  // EE i's angular velocity, e_i
+      gamma_ext_dot_.middleRows(row, 3).noalias() += skew(w_e) * r_ec_jcom_;
+      const pinocchio::SE3 & ee = data_.oMf[fids_[i]];
+      positions_.row(i) = (ee.translation() - data_.com[0]).transpose();
+      rotations_[i] = ee.rotation();
+    }
+    nu_.noalias() = gamma_ext_.topRows(g_) * v;  // [v_c; w_b; nu_e1_oplus; ...]
   }
 
   int raw_tier(double sigma) const
@@ -380,8 +442,8 @@ private:
   // there is nothing to freeze yet), as ffm_dynamics.core.tiers.select_tier.
   void conditioning()
   {
-    svd_j_.compute(gamma_ext_.block(6, 6, 6, n_));
-    svd_g_.compute(gamma_ext_.topRows(12));
+    svd_j_.compute(gamma_ext_.block(6, 6, 6 * m_, n_));
+    svd_g_.compute(gamma_ext_.topRows(g_));
     const auto & sg = svd_g_.s();
     sigma_g_ = sg(sg.size() - 1);
     sigma_max_ = sg(0);
@@ -396,6 +458,32 @@ private:
     tier_now_ = freeze_unavailable_ ? kDamped : tier;
   }
 
+  // Per-EE block and held sigma_min (see reference.ee_conditioning).
+  void ee_conditioning()
+  {
+    const auto & s = svd_j_.s();
+    if (m_ == 1) {
+      block_(0) = held_(0) = s(s.size() - 1);
+      limiting_ = 0;
+      return;
+    }
+    const auto j_oplus = gamma_ext_.block(6, 6, 6 * m_, n_);
+    others_.resize(6 * m_ - 6, n_);
+    for (Index i = 0; i < m_; ++i) {
+      const auto j_i = j_oplus.middleRows(6 * i, 6);
+      svd_block_.compute(j_i);
+      block_(i) = svd_block_.s()(5);
+      others_.topRows(6 * i) = j_oplus.topRows(6 * i);
+      others_.bottomRows(6 * (m_ - 1 - i)) = j_oplus.bottomRows(6 * (m_ - 1 - i));
+      svd_others_.compute(others_);
+      held_product_.noalias() =
+        j_i * svd_others_.vt().bottomRows(n_ - 6 * m_ + 6).transpose();
+      svd_held_.compute(held_product_);
+      held_(i) = svd_held_.s()(5);
+    }
+    held_.minCoeff(&limiting_);
+  }
+
   // J_oplus^+ = V_r diag(1/s) U^T, each s raised to INVERSE_FLOOR max(s_0, 1).
   void pseudo_inverse()
   {
@@ -403,7 +491,7 @@ private:
     const double s_floor = kInverseFloor * std::max(s(0), 1.0);
     const VectorXd gain = s.cwiseMax(s(s.size() - 1) >= s_floor ? 0.0 : s_floor).cwiseInverse();
     j_pinv_.noalias() =
-      svd_j_.vt().topRows(6).transpose() * gain.asDiagonal() * svd_j_.u().transpose();
+      svd_j_.vt().topRows(6 * m_).transpose() * gain.asDiagonal() * svd_j_.u().transpose();
     has_pinv_ = true;
   }
 
@@ -426,83 +514,142 @@ private:
     const double lam2 = lambda_j_ * lambda_j_;
     const VectorXd gain = s.array() / (s.array().square() + lam2);
     j_inv_.noalias() =
-      svd_j_.vt().topRows(6).transpose() * gain.asDiagonal() * svd_j_.u().transpose();
+      svd_j_.vt().topRows(6 * m_).transpose() * gain.asDiagonal() * svd_j_.u().transpose();
     lambda_now_ = lambda_j_;
   }
 
-  // theory.md §Self-motion basis and the ruler row of Gamma_ext_dot; returns alpha.
-  double self_motion_ruler(bool frozen)
+  // The orthogonal polar factor U V^T of the r x r `a` (LAPACK's SVD, as the reference).
+  MatrixXd polar(const MatrixXd & a)
   {
-    n_cur_ = svd_j_.vt().row(6).transpose();
+    svd_r_.compute(a);
+    return svd_r_.u() * svd_r_.vt();
+  }
+
+  // The current kernel basis, continued from the last (see reference.align_basis).
+  void align_basis()
+  {
+    n_cur_ = svd_j_.vt().bottomRows(r_).transpose();
     if (!has_n_prev_) {
-      Index i;
-      n_cur_.cwiseAbs().maxCoeff(&i);
-      if (n_cur_(i) < 0.0) {
+      if (r_ == 1) {
+        Index i;
+        n_cur_.col(0).cwiseAbs().maxCoeff(&i);
+        if (n_cur_(i, 0) < 0.0) {
+          n_cur_ = -n_cur_;
+        }
+        return;
+      }
+      // The r rows of largest norm, ascending index order, the first on a tie.
+      const VectorXd norms = n_cur_.rowwise().squaredNorm();
+      std::vector<Index> order(static_cast<size_t>(n_));
+      for (Index k = 0; k < n_; ++k) {
+        order[static_cast<size_t>(k)] = k;
+      }
+      std::stable_sort(order.begin(), order.end(),
+                       [&norms](Index a, Index b) { return norms(a) > norms(b); });
+      std::sort(order.begin(), order.begin() + r_);
+      MatrixXd rows(r_, r_);
+      for (Index k = 0; k < r_; ++k) {
+        rows.row(k) = n_cur_.row(order[static_cast<size_t>(k)]);
+      }
+      n_cur_ = n_cur_ * polar(rows.transpose());
+      return;
+    }
+    if (r_ == 1) {
+      if (n_cur_.col(0).dot(n_prev_.col(0)) < 0.0) {
         n_cur_ = -n_cur_;
       }
-    } else if (n_cur_.dot(n_prev_) < 0.0) {
-      n_cur_ = -n_cur_;
+      return;
     }
+    n_cur_ = n_cur_ * polar(n_cur_.transpose() * n_prev_);
+  }
+
+  // theory.md §Self-motion basis and the ruler rows of Gamma_ext_dot.
+  void self_motion_ruler(bool frozen)
+  {
+    align_basis();
     if (frozen) {
-      n_hat_ = freeze_n_;
-      k_hat_ = freeze_k_;
-      z_a_ = freeze_z_;
-      gamma_ext_.row(12) = z_a_.transpose();
-      return z_a_.tail(7).dot(n_cur_);
+      n_basis_ = freeze_n_;
+      k_basis_ = freeze_k_;
+      z_basis_ = freeze_z_;
+      gamma_ext_.bottomRows(r_) = z_basis_.transpose();
+      alpha_.noalias() = z_basis_.bottomRows(n_).transpose() * n_cur_;
+      if (r_ == 1) {
+        alignment_ = alpha_(0, 0);
+        alpha_sigma_ = std::abs(alignment_);
+      } else {
+        svd_r_.compute(alpha_);
+        alpha_sigma_ = alignment_ = svd_r_.s()(r_ - 1);
+      }
+      return;
     }
-    n_hat_ = n_cur_;
-    const auto jbar_v = jb0_.rightCols(7);
-    k_hat_.setZero(nv_);
-    k_hat_.head(3).noalias() = -jbar_v * n_hat_;
-    k_hat_.tail(7) = n_hat_;
-    // -k_dot = [R_bw dJcom k_hat - Jbar_v (-n_dot); 0; -n_dot], -n_dot = J^+ Jdot_oplus n_hat.
-    VectorXd minus_k_dot = VectorXd::Zero(nv_);
-    const VectorXd jdot_n = gamma_ext_dot_.block(6, 6, 6, 7) * n_hat_;
-    minus_k_dot.tail(7).noalias() = j_pinv_ * jdot_n;
-    minus_k_dot.head(3).noalias() = jb1_ * k_hat_;
-    minus_k_dot.head(3).noalias() -= jbar_v * minus_k_dot.tail(7);
-    const VectorXd mk = mass_matrix_ * k_hat_;
-    const VectorXd m_minus_kdot = mass_matrix_ * minus_k_dot;
-    const double mu = k_hat_.dot(mk);
-    const double k_m_kdot = minus_k_dot.dot(mk);
-    z_a_ = mk / mu;
-    z_a_.head(3).setZero();
-    // z_a_dot = (M k_dot + Mdot k_hat - z_a mu_dot) / mu with Mdot = C + C^T and
-    // mu_dot = 2 (k_dot^T M k_hat + k_hat^T C k_hat).
-    VectorXd z_num = coriolis_ * k_hat_;
-    const double mu_dot = 2.0 * (k_hat_.dot(z_num) - k_m_kdot);
-    z_num.noalias() += coriolis_.transpose() * k_hat_;
-    z_num -= m_minus_kdot;
-    z_num -= z_a_ * mu_dot;
-    gamma_ext_dot_.row(12).tail(nv_ - 3) = z_num.tail(nv_ - 3).transpose() / mu;
-    gamma_ext_.row(12) = z_a_.transpose();
-    return 1.0;
+    alpha_.setIdentity(r_, r_);
+    n_basis_ = n_cur_;
+    const auto jbar_v = jb0_.rightCols(n_);
+    k_basis_.setZero(nv_, r_);
+    k_basis_.topRows(3).noalias() = -jbar_v * n_basis_;
+    k_basis_.bottomRows(n_) = n_basis_;
+    // K_dot = [-R_bw dJcom K_hat - Jbar_v N_dot; 0; N_dot], N_dot = -J^+ Jdot_oplus N_hat.
+    k_dot_.setZero(nv_, r_);
+    const MatrixXd jdot_n = gamma_ext_dot_.block(6, 6, 6 * m_, n_) * n_basis_;
+    k_dot_.bottomRows(n_).noalias() = -j_pinv_ * jdot_n;
+    k_dot_.topRows(3).noalias() = -jb1_ * k_basis_;
+    k_dot_.topRows(3).noalias() -= jbar_v * k_dot_.bottomRows(n_);
+    const MatrixXd mk = mass_matrix_ * k_basis_;
+    MatrixXd mu = k_basis_.transpose() * mk;
+    mu = 0.5 * (mu + mu.transpose()).eval();
+    // mu_dot = S + S^T, S = K^T C K + K^T M K_dot (Mdot = C + C^T; the matrix form).
+    const MatrixXd ck = coriolis_ * k_basis_;
+    const MatrixXd mk_dot = mass_matrix_ * k_dot_;
+    MatrixXd s = k_basis_.transpose() * ck;
+    s.noalias() += k_basis_.transpose() * mk_dot;
+    const MatrixXd mu_dot = s + s.transpose();
+    // Z_dot = (Mdot K + M K_dot - Z_a mu_dot) mu_K^-1.
+    MatrixXd z_num = ck;
+    z_num.noalias() += coriolis_.transpose() * k_basis_;
+    z_num += mk_dot;
+    if (r_ == 1) {
+      z_basis_ = mk / mu(0, 0);
+      z_basis_.topRows(3).setZero();
+      z_num -= z_basis_ * mu_dot(0, 0);
+      z_dot_ = z_num / mu(0, 0);
+    } else {
+      llt_.compute(mu);
+      z_basis_ = llt_.solve(mk.transpose()).transpose();
+      z_basis_.topRows(3).setZero();
+      z_num.noalias() -= z_basis_ * mu_dot;
+      z_dot_ = llt_.solve(z_num.transpose()).transpose();
+    }
+    gamma_ext_dot_.bottomRows(r_).rightCols(nv_ - 3) = z_dot_.bottomRows(nv_ - 3).transpose();
+    gamma_ext_.bottomRows(r_) = z_basis_.transpose();
   }
 
   // Gamma_ext^-1 block-wise near an exact singularity (see reference.structured_inverse).
-  void structured_inverse(double alpha)
+  void structured_inverse()
   {
     if (!has_pinv_) {
       pseudo_inverse();
     }
-    inv_.setZero(nv_, ne_);
+    const Index e = 6 * m_;
+    inv_.setZero(nv_, nv_);
     inv_.block(3, 3, 3, 3).setIdentity();
-    Eigen::Matrix<double, 6, 9> h = Eigen::Matrix<double, 6, 9>::Zero();
-    h.leftCols(3) = gamma_ext_.block(6, 3, 6, 3);
-    h.rightCols(6) = -Eigen::Matrix<double, 6, 6>::Identity();
+    MatrixXd h = MatrixXd::Zero(e, 3 + e);
+    h.leftCols(3) = gamma_ext_.block(6, 3, e, 3);
+    h.rightCols(e) = -MatrixXd::Identity(e, e);
     MatrixXd x = -(j_pinv_ * h);
-    if (n_ == 7) {
-      if (std::abs(alpha) < kInverseFloor) {
-        alpha = alpha >= 0.0 ? kInverseFloor : -kInverseFloor;
-      }
-      const auto z_a = gamma_ext_.row(12);
-      const VectorXd p_zeta = n_cur_ / alpha;
-      Eigen::RowVectorXd row = z_a.tail(7) * x;
-      row.head(3) += z_a.segment(3, 3);
-      x -= p_zeta * row;
-      inv_.block(6, 12, 7, 1) = p_zeta;
+    if (r_ > 0) {
+      // alpha^-1 with its singular values raised to INVERSE_FLOOR.
+      svd_r_.compute(alpha_);
+      const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
+      const MatrixXd alpha_inv =
+        svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose();
+      const auto z_a = gamma_ext_.bottomRows(r_);
+      const MatrixXd p_zeta = n_cur_ * alpha_inv;
+      MatrixXd row = z_a.rightCols(n_) * x;
+      row.leftCols(3) += z_a.middleCols(3, 3);
+      x.noalias() -= p_zeta * row;
+      inv_.block(6, g_, n_, r_) = p_zeta;
     }
-    inv_.block(6, 3, n_, 9) = x;
+    inv_.block(6, 3, n_, 3 + e) = x;
     const Matrix3 r_bw = gamma_ext_.topLeftCorner(3, 3).transpose();
     const MatrixXd jbar_full = r_bw * gamma_ext_.topRows(3);
     inv_.topRows(3).noalias() = -jbar_full.rightCols(n_) * inv_.bottomRows(n_);
@@ -510,21 +657,19 @@ private:
     inv_.block(0, 3, 3, 3) -= jbar_full.middleCols(3, 3);
   }
 
-  // theory.md §Reduced equations of motion: M_hat = G^-T M G^-1,
-  // C_hat = G^-T (C - M G^-1 G_dot) G^-1 with G = Gamma_ext.
-  // Gamma_ext^-1 from the n x n LU inverse of D = Gamma_ext[6:, 6:] ([J_oplus; z_q^T]), false
+  // Gamma_ext^-1 from the n x n LU inverse of D = Gamma_ext[6:, 6:] ([J_oplus; Z_q^T]), false
   // if D is exactly singular. Gamma_ext = [[R_wb, A, B], [0, E, 0], [0, C, D]] in row blocks
-  // (CoM | base rate | EE and ruler) and column blocks (v_b | w_b | qdot): the first block
-  // column is [R_wb; 0; 0] (to round-off for its last rows, exactly for the ruler's, z_a[:3] =
+  // (CoM | base rate | EEs and ruler) and column blocks (v_b | w_b | qdot): the first block
+  // column is [R_wb; 0; 0] (to round-off for the EE rows, exactly for the ruler's, Z_a[:3] =
   // 0), so qdot = D^-1 (y_3 - C w_b), w_b = y_2, v_b = R_wb^T (y_1 - A w_b - B qdot): the
-  // reference's 13 x 13 LU inverse, without its work on the known blocks.
+  // reference's LU inverse, without its work on the known blocks.
   bool block_inverse()
   {
     lu_.compute(gamma_ext_.block(6, 6, n_, n_));
     if (!(lu_.matrixLU().diagonal().array() != 0.0).all()) {
       return false;
     }
-    inv_.setZero(nv_, ne_);
+    inv_.setZero(nv_, nv_);
     auto d_inv = inv_.block(6, 6, n_, n_);
     d_inv = lu_.inverse();
     inv_.block(6, 3, n_, 3).noalias() = -d_inv * gamma_ext_.block(6, 3, n_, 3);
@@ -539,12 +684,14 @@ private:
     return inv_.allFinite();
   }
 
-  void reduced_dynamics(double alpha)
+  // theory.md §Reduced equations of motion: M_hat = G^-T M G^-1,
+  // C_hat = G^-T (C - M G^-1 G_dot) G^-1 with G = Gamma_ext.
+  void reduced_dynamics()
   {
-    const bool done = sigma_g_ > kLuFloor * sigma_max_ && std::abs(alpha) > kLuFloor &&
+    const bool done = sigma_g_ > kLuFloor * sigma_max_ && alpha_sigma_ > kLuFloor &&
       block_inverse();
     if (!done) {
-      structured_inverse(alpha);
+      structured_inverse();
     }
     m_inv_.noalias() = mass_matrix_ * inv_;
     m_hat_.noalias() = inv_.transpose() * m_inv_;
@@ -553,10 +700,10 @@ private:
     c_inner_.noalias() = work_ * inv_;
     c_hat_.noalias() = inv_.transpose() * c_inner_;
     double off = 0.0;
-    for (Index j = 0; j < ne_; ++j) {
-      for (Index i = 0; i < ne_; ++i) {
-        const int bi = i < 3 ? 0 : (i < 12 ? 1 : 2);
-        const int bj = j < 3 ? 0 : (j < 12 ? 1 : 2);
+    for (Index j = 0; j < nv_; ++j) {
+      for (Index i = 0; i < nv_; ++i) {
+        const int bi = i < 3 ? 0 : (i < g_ ? 1 : 2);
+        const int bj = j < 3 ? 0 : (j < g_ ? 1 : 2);
         if (bi != bj) {
           off = std::max(off, std::abs(m_hat_(i, j)));
         }
@@ -583,7 +730,22 @@ private:
     put(d, i, value);
   }
 
-  bp::object fields(bool frozen, double alpha, double mu_k, double zeta)
+  // A new (m, 3, 3) float64 array of the EE rotations.
+  PyObject * rotations_to_numpy() const
+  {
+    npy_intp dims[3] = {static_cast<npy_intp>(m_), 3, 3};
+    PyObject * arr = PyArray_SimpleNew(3, dims, NPY_DOUBLE);
+    if (arr == nullptr) {
+      bp::throw_error_already_set();
+    }
+    double * out = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
+    for (Index i = 0; i < m_; ++i) {
+      Eigen::Map<Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>(out + 9 * i) = rotations_[i];
+    }
+    return arr;
+  }
+
+  bp::object fields(bool frozen)
   {
     bp::dict d;
     int i = 0;
@@ -605,10 +767,10 @@ private:
     put(d, i++, vector_to_numpy(p_bc));
     put(d, i++, matrix_to_numpy(jb0_.rightCols(n_)));
     put(d, i++, vector_to_numpy(nu_.head(3)));
-    put(d, i++, vector_to_numpy(nu_.tail(6)));
-    put(d, i++, PyFloat_FromDouble(zeta));
-    put(d, i++, matrix_to_numpy(gamma_ext_.block(6, 6, 6, n_)));
-    // The inverse, and for n = 7 the basis, of a frozen tick are those it froze, as objects.
+    put(d, i++, vector_to_numpy(nu_.tail(6 * m_)));
+    put(d, i++, PyFloat_FromDouble(r_ > 0 ? zetas_(0) : 0.0));
+    put(d, i++, matrix_to_numpy(gamma_ext_.block(6, 6, 6 * m_, n_)));
+    // The inverse and the basis of a frozen tick are those it froze, as objects.
     if (frozen) {
       put_shared(d, i++, freeze_j_inv_obj_.get());
     } else {
@@ -617,8 +779,8 @@ private:
       remember_inverse(j_inv);
       put(d, i++, j_inv);
     }
-    put(d, i++, matrix_to_numpy(gamma_ext_.topRows(12)));
-    put(d, i++, matrix_to_numpy(gamma_ext_dot_.topRows(12)));
+    put(d, i++, matrix_to_numpy(gamma_ext_.topRows(g_)));
+    put(d, i++, matrix_to_numpy(gamma_ext_dot_.topRows(g_)));
     put(d, i++, matrix_to_numpy(gamma_ext_));
     put(d, i++, matrix_to_numpy(gamma_ext_dot_));
     put(d, i++, matrix_to_numpy(inv_));
@@ -626,34 +788,59 @@ private:
     put(d, i++, matrix_to_numpy(coriolis_));
     put(d, i++, matrix_to_numpy(m_hat_));
     put(d, i++, matrix_to_numpy(c_hat_));
-    put(d, i++, matrix_to_numpy(m_hat_.block(3, 3, 9, 9)));
-    put(d, i++, matrix_to_numpy(c_hat_.block(3, 3, 9, 9)));
-    put(d, i++, matrix_to_numpy(c_hat_.block(3, 0, 9, 3)));
+    put(d, i++, matrix_to_numpy(m_hat_.block(3, 3, g_ - 3, g_ - 3)));
+    put(d, i++, matrix_to_numpy(c_hat_.block(3, 3, g_ - 3, g_ - 3)));
+    put(d, i++, matrix_to_numpy(c_hat_.block(3, 0, g_ - 3, 3)));
     put(d, i++, PyFloat_FromDouble(residual_));
-    if (n_ == 6) {
-      for (int k = 0; k < 3; ++k) {
-        put_shared(d, i++, empty_.get());
-      }
+    // n_hat, k_hat, z_a (fields 32-34) and n_basis, k_basis, z_basis (46-48).
+    PyObject * basis[6] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
+    bool shared = false;
+    if (r_ == 0) {
+      basis[0] = basis[1] = basis[2] = empty_.get();
+      basis[3] = matrix_to_numpy(MatrixXd(n_, 0));
+      basis[4] = matrix_to_numpy(MatrixXd(nv_, 0));
+      basis[5] = matrix_to_numpy(MatrixXd(nv_, 0));
+      Py_INCREF(empty_.get());
+      Py_INCREF(empty_.get());
+      Py_INCREF(empty_.get());
     } else if (frozen) {
-      put_shared(d, i++, freeze_n_obj_.get());
-      put_shared(d, i++, freeze_k_obj_.get());
-      put_shared(d, i++, freeze_z_obj_.get());
+      for (int k = 0; k < 6; ++k) {
+        basis[k] = freeze_objs_[k].get();
+      }
+      shared = true;
       n_prev_ = freeze_n_;
       has_n_prev_ = true;
     } else {
-      PyObject * arrays[3] = {
-        vector_to_numpy(n_hat_), vector_to_numpy(k_hat_), vector_to_numpy(z_a_)};
-      remember_basis(arrays);  // its own references: the dict takes the new arrays'
-      for (PyObject * arr : arrays) {
-        put(d, i++, arr);
-      }
-      n_prev_ = n_hat_;
+      basis[0] = vector_to_numpy(n_basis_.col(0));
+      basis[1] = vector_to_numpy(k_basis_.col(0));
+      basis[2] = vector_to_numpy(z_basis_.col(0));
+      basis[3] = matrix_to_numpy(n_basis_);
+      basis[4] = matrix_to_numpy(k_basis_);
+      basis[5] = matrix_to_numpy(z_basis_);
+      remember_basis(basis);  // its own references: the dict takes the new arrays'
+      n_prev_ = n_basis_;
       has_n_prev_ = true;
     }
-    put(d, i++, PyFloat_FromDouble(mu_k));
-    put(d, i++, PyFloat_FromDouble(alpha));
-    put(d, i++, vector_to_numpy(ee_position_com_));
-    put(d, i++, matrix_to_numpy(ee_rotation_));
+    for (int k = 0; k < 3; ++k) {
+      shared ? put_shared(d, i++, basis[k]) : put(d, i++, basis[k]);
+    }
+    put(d, i++, PyFloat_FromDouble(r_ > 0 ? m_hat_(g_, g_) : 0.0));
+    put(d, i++, PyFloat_FromDouble(alignment_));
+    put(d, i++, vector_to_numpy(positions_.row(0).transpose()));
+    put(d, i++, matrix_to_numpy(rotations_[0]));
+    put_shared(d, i++, ee_frames_.ptr());
+    put(d, i++, PyLong_FromLong(static_cast<long>(r_)));
+    put(d, i++, matrix_to_numpy(positions_));
+    put(d, i++, rotations_to_numpy());
+    put(d, i++, vector_to_numpy(block_));
+    put(d, i++, vector_to_numpy(held_));
+    put(d, i++, PyLong_FromLong(static_cast<long>(limiting_)));
+    for (int k = 3; k < 6; ++k) {
+      shared ? put_shared(d, i++, basis[k]) : put(d, i++, basis[k]);
+    }
+    put(d, i++, matrix_to_numpy(m_hat_.bottomRightCorner(r_, r_)));
+    put(d, i++, vector_to_numpy(zetas_));
+    put(d, i++, PyFloat_FromDouble(alpha_sigma_));
     if (!frozen && !freeze_unavailable_) {
       has_freeze_ = true;
     }
@@ -673,30 +860,30 @@ private:
     freeze_lambda_ = lambda_now_;
   }
 
-  void remember_basis(PyObject * const arrays[3])
+  void remember_basis(PyObject * const arrays[6])
   {
     if (freeze_unavailable_) {
       return;
     }
-    Ref * objs[3] = {&freeze_n_obj_, &freeze_k_obj_, &freeze_z_obj_};
-    for (int k = 0; k < 3; ++k) {
+    for (int k = 0; k < 6; ++k) {
       make_read_only(arrays[k]);
       Py_INCREF(arrays[k]);
-      objs[k]->reset(arrays[k]);
+      freeze_objs_[k].reset(arrays[k]);
     }
-    freeze_n_ = n_hat_;
-    freeze_k_ = k_hat_;
-    freeze_z_ = z_a_;
+    freeze_n_ = n_basis_;
+    freeze_k_ = k_basis_;
+    freeze_z_ = z_basis_;
   }
 
   pinocchio::Model model_;
   pinocchio::Data data_;
-  pinocchio::FrameIndex fid_;
-  Index nv_, n_, ne_;
-  Svd svd_j_, svd_g_;
+  std::vector<pinocchio::FrameIndex> fids_;
+  Index nv_, n_, m_, g_, r_;
+  Svd svd_j_, svd_g_, svd_block_, svd_others_, svd_held_, svd_r_;
   double mass_;
   bp::object tiers_[3];
   bp::object keys_[kFieldCount];
+  bp::object ee_frames_;
   Ref empty_;
 
   double sigma_c2_ = 0.0, sigma_c3_ = 0.0, lambda_j_ = 1.0, hysteresis_ = 0.0;
@@ -706,16 +893,21 @@ private:
 
   MatrixXd mass_matrix_, coriolis_, j_e_, dj_e_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
   MatrixXd r_ec_jcom_, j_pinv_, j_inv_, inv_, m_inv_, m_hat_, c_hat_, work_, c_inner_;
-  VectorXd nu_, n_cur_, n_hat_, k_hat_, z_a_, n_prev_;
-  Eigen::Vector3d ee_position_com_;
-  Matrix3 ee_rotation_;
+  MatrixXd others_, held_product_, positions_;
+  MatrixXd n_cur_, n_prev_, n_basis_, k_basis_, z_basis_, k_dot_, z_dot_, alpha_;
+  VectorXd nu_, zetas_, block_, held_;
+  Index limiting_ = 0;
+  std::vector<Matrix3> rotations_;
   Eigen::PartialPivLU<MatrixXd> lu_;
+  Eigen::LLT<MatrixXd> llt_;
   double sigma_g_ = 0.0, sigma_max_ = 0.0, kappa_ = 0.0, lambda_now_ = 0.0, residual_ = 0.0;
+  double alpha_sigma_ = 1.0, alignment_ = 1.0;
 
   MatrixXd freeze_j_inv_;
   double freeze_lambda_ = 0.0;
-  VectorXd freeze_n_, freeze_k_, freeze_z_;
-  Ref freeze_j_inv_obj_, freeze_n_obj_, freeze_k_obj_, freeze_z_obj_;
+  MatrixXd freeze_n_, freeze_k_, freeze_z_;
+  Ref freeze_j_inv_obj_;
+  Ref freeze_objs_[6];  // n_hat, k_hat, z_a, n_basis, k_basis, z_basis
 };
 
 void * import_numpy()
@@ -733,9 +925,10 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
   bp::scope().attr("LU_FLOOR") = kLuFloor;
   bp::class_<CompiledTick, boost::noncopyable>(
     "CompiledTick",
-    "The tick of DynamicsCore for one pinocchio.Model (copied), EE frame index and the Tier "
-    "members (EXACT, DAMPED, FROZEN).",
-    bp::init<bp::object, int, bp::object>(bp::args("self", "model", "ee_frame_id", "tiers")))
+    "The tick of DynamicsCore for one pinocchio.Model (copied), its EE frame indices (an int "
+    "or a sequence, in row-block order) and the Tier members (EXACT, DAMPED, FROZEN).",
+    bp::init<bp::object, bp::object, bp::object>(
+      bp::args("self", "model", "ee_frame_ids", "tiers")))
     .def("set_thresholds", &CompiledTick::set_thresholds,
          bp::args("self", "sigma_c2", "sigma_c3", "lambda_j", "hysteresis"),
          "The validated tier parameters in force from the next tick.")
@@ -743,6 +936,6 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
     .def("step", &CompiledTick::step, bp::args("self", "q", "v"),
          "One tick at validated float64 q (7+n), v (6+n): the dict of Tick's fields.")
     .def("unavoidable", &CompiledTick::unavoidable, bp::args("self", "q", "v"),
-         "Only the five Pinocchio calls and the two SVDs of a tick (the bench's compiled "
+         "Only the Pinocchio calls and the two SVDs of a tick (the bench's compiled "
          "floor); changes no state a tick reads.");
 }

@@ -13,8 +13,8 @@ from numpy.typing import ArrayLike
 
 from ffm_dynamics_core_cpp import CompiledTick
 
-from .errors import ParameterError
 from .reference import INVERSE_FLOOR, LU_FLOOR
+from .robot import check_counts
 from .state import validate_state
 from .tick import Tick, tick_from_fields
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier
@@ -25,13 +25,15 @@ __all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 
 class DynamicsCore:
     """Stateful per-tick computation for one robot.
 
-    ``robot`` is a :class:`~ffm_dynamics.core.robot.RobotDescription` with n = 6 or 7 arm
-    joints. ``sigma_c2 > sigma_c3 >= 0`` are the tier thresholds on sigma_G, ``lambda_j > 0``
+    ``robot`` is a :class:`~ffm_dynamics.core.robot.RobotDescription` with ``m >= 1``
+    end-effector frames and ``n >= 6 m`` arm joints (else
+    :class:`~ffm_dynamics.core.errors.ParameterError` naming the counts).
+    ``sigma_c2 > sigma_c3 >= 0`` are the tier thresholds on sigma_G, ``lambda_j > 0``
     the damping, ``hysteresis >= 0`` the band by which sigma_G must clear a threshold to go
     back to a better tier (0: tiers exactly as specified). All finite; a bad value raises
     :class:`~ffm_dynamics.core.errors.ParameterError` (a ``ValueError``).
 
-    State kept across :meth:`step` calls: the previous tier, the last ``n_hat`` (sign
+    State kept across :meth:`step` calls: the previous tier, the last self-motion basis (its
     continuity), and the last inverse and basis of a higher tier (what the frozen tier
     reuses). :meth:`reset` forgets it. The robot's model is copied: later changes to
     ``robot.model`` do not reach the core.
@@ -41,11 +43,11 @@ class DynamicsCore:
                  hysteresis: float = 0.0):
         self._th = Thresholds.validated(sigma_c2, sigma_c3, lambda_j, hysteresis)
         self.robot = robot
-        self.n = n = robot.n
-        if n not in (6, 7):
-            raise ParameterError('robot', robot.source, f'an arm of 6 or 7 joints, not {n}')
-        self._nq, self._nv = robot.model.nq, robot.model.nv
-        self._tick = CompiledTick(robot.model, robot.ee_frame_id,
+        check_counts(robot)
+        self.n = robot.n
+        self._nq, self._nv = 7 + robot.n, robot.model.nv
+        self._to_pinocchio = robot.pinocchio_configuration if robot.continuous_joints else None
+        self._tick = CompiledTick(robot.model, tuple(robot.ee_frame_ids),
                                   (Tier.EXACT, Tier.DAMPED, Tier.FROZEN))
         self._compiled_step = self._tick.step
         self._apply_thresholds()
@@ -73,7 +75,11 @@ class DynamicsCore:
     def step(self, q: ArrayLike, v: ArrayLike) -> Tick:
         """One tick at configuration ``q`` (7+n) and velocity ``v`` (6+n); returns a Tick.
 
-        Raises :class:`~ffm_dynamics.core.errors.InvalidStateError` for unusable input.
+        A continuous joint's entry of ``q`` is its angle [rad] (made Pinocchio's
+        ``(cos, sin)`` here). Raises :class:`~ffm_dynamics.core.errors.InvalidStateError` for
+        unusable input.
         """
         q, v = validate_state(q, v, self._nq, self._nv)
+        if self._to_pinocchio is not None:
+            q = self._to_pinocchio(q)
         return tick_from_fields(self._compiled_step(q, v))

@@ -6,7 +6,8 @@ class RobotConfigError(ValueError):
     """A robot description cannot be built as asked (bad source, name, frame or joint).
 
     ``argument`` names the argument of :func:`~ffm_dynamics.core.robot.load_robot` at fault
-    (``'name'``, ``'urdf_path'``, ``'urdf_string'``, ``'ee_frame'``, ``'locked_joints'``,
+    (``'name'``, ``'urdf_path'``, ``'urdf_string'``, ``'ee_frames'`` or ``'ee_frame'``
+    (whichever the caller gave), ``'locked_joints'``,
     ``'base_mass'``, ``'base_com'``, ``'base_inertia'``), or None when it is their mix.
     """
 
@@ -25,7 +26,7 @@ class UnknownRobotError(RobotConfigError):
 
 
 class UnknownFrameError(RobotConfigError):
-    """The end-effector frame is not a frame of the model."""
+    """An end-effector frame is not a frame of the model (``argument``: the keyword used)."""
 
     argument = 'ee_frame'
 

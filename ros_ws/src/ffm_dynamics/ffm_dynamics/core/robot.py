@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Loading a free-floating robot: an arm on a free-flyer base, as a Pinocchio model.
+"""Loading a free-floating robot: arms on a free-flyer base, as a Pinocchio model.
 
 The base body is the URDF's root link, attached to the world through a
 ``pinocchio.JointModelFreeFlyer``. A fixed-base URDF roots in an anchor (``world``,
@@ -8,6 +8,13 @@ The base body is the URDF's root link, attached to the world through a
 like the world. Configuration and velocity follow Pinocchio's free-flyer
 conventions (see :mod:`ffm_dynamics.core.state`). Only kinematics and inertias are read: no
 geometry and no meshes are loaded. SI units throughout (REP 103).
+
+A robot carries ``m >= 1`` end-effector frames, an ordered list (the row order of the core's
+stacked EE blocks), and ``n`` arm joints, each with one velocity coordinate: revolute,
+prismatic, or continuous (Pinocchio's unbounded revolute, whose configuration is
+``(cos, sin)``: nq 2, nv 1). The core's state gives a continuous joint's *angle*, like any
+revolute joint's, so that its configuration has ``7 + n`` entries whatever the joints;
+:meth:`RobotDescription.pinocchio_configuration` makes Pinocchio's ``q`` from it.
 """
 
 import importlib.metadata
@@ -19,27 +26,67 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 
-from .errors import RobotConfigError, UnknownFrameError, UnknownJointError, UnknownRobotError
+from .errors import (
+    ParameterError,
+    RobotConfigError,
+    UnknownFrameError,
+    UnknownJointError,
+    UnknownRobotError,
+)
 
-__all__ = ['ROBOTS', 'RobotDescription', 'RobotSpec', 'example_urdf', 'load_robot']
+__all__ = ['ONE_ARM', 'ROBOTS', 'RobotDescription', 'RobotSpec', 'check_counts', 'example_urdf',
+           'load_robot']
 
 
 @dataclass(frozen=True)
 class RobotSpec:
-    """A robot shipped by example-robot-data: URDF path inside its ``robots`` folder."""
+    """A robot shipped by example-robot-data: URDF path inside its ``robots`` folder, default
+    end-effector frames (in order) and joints locked by default."""
 
     urdf: str
-    ee_frame: str
+    ee_frames: tuple
     locked_joints: tuple = ()
+
+    @property
+    def ee_frame(self) -> str:
+        """The first default end-effector frame (the only one of a one-arm robot)."""
+        return self.ee_frames[0]
+
+
+def _gripper_joints(side):
+    prefix = f'gripper_{side}_'
+    return tuple(prefix + j for j in (
+        'finger_joint', 'inner_finger_left_joint', 'fingertip_left_joint',
+        'inner_finger_right_joint', 'fingertip_right_joint', 'outer_finger_right_joint'))
 
 
 ROBOTS = {
-    'panda': RobotSpec('panda_description/urdf/panda.urdf', 'panda_hand_tcp',
+    'panda': RobotSpec('panda_description/urdf/panda.urdf', ('panda_hand_tcp',),
                        ('panda_finger_joint1', 'panda_finger_joint2')),
-    'xarm7': RobotSpec('xarm_description/urdf/xarm7.urdf', 'link_eef'),
-    'ur5': RobotSpec('ur_description/urdf/ur5_robot.urdf', 'tool0'),
+    'xarm7': RobotSpec('xarm_description/urdf/xarm7.urdf', ('link_eef',)),
+    'ur5': RobotSpec('ur_description/urdf/ur5_robot.urdf', ('tool0',)),
+    # Two 7-joint arms (n 14, m 2, r 2); the head pan and the four finger joints locked.
+    'baxter': RobotSpec('baxter_description/urdf/baxter.urdf',
+                        ('left_gripper', 'right_gripper'),
+                        ('head_pan', 'l_gripper_l_finger_joint', 'l_gripper_r_finger_joint',
+                         'r_gripper_l_finger_joint', 'r_gripper_r_finger_joint')),
+    # Two 7-joint arms on the shared torso lift (n 15, m 2, r 3); wheels, grippers, head locked.
+    'tiago_pro': RobotSpec('tiago_pro_description/robots/tiago_pro.urdf',
+                           ('arm_left_tool_link', 'arm_right_tool_link'),
+                           ('wheel_front_left_joint', 'wheel_front_right_joint',
+                            'wheel_rear_left_joint', 'wheel_rear_right_joint')
+                           + _gripper_joints('left') + _gripper_joints('right')
+                           + ('head_1_joint', 'head_2_joint')),
+    # Legs, torso and arms (n 28, m 2, r 16); the two gripper joints and the head locked.
+    'talos': RobotSpec('talos_data/robots/talos_reduced.urdf',
+                       ('gripper_left_base_link', 'gripper_right_base_link'),
+                       ('gripper_left_joint', 'gripper_right_joint', 'head_1_joint',
+                        'head_2_joint')),
 }
-"""Robots known by name, each with its default end-effector frame and locked joints."""
+"""Robots known by name, each with its default end-effector frames and locked joints."""
+
+ONE_ARM = ('panda', 'ur5', 'xarm7')
+"""The robots of :data:`ROBOTS` with one end effector by default."""
 
 
 @dataclass(frozen=True)
@@ -47,21 +94,65 @@ class RobotDescription:
     """A loaded robot.
 
     ``model`` is the ``pinocchio.Model`` (joint 1 the free-flyer root, the base body);
-    ``joint_names`` the arm joints in velocity order (``v[6:]``); ``ee_frame`` the name of the
-    end-effector frame and ``ee_frame_id`` its Pinocchio index; ``source`` says where the
-    model came from. Treat ``model`` as read-only.
+    ``joint_names`` the arm joints in velocity order (``v[6:]``); ``ee_frames`` the names of
+    the ``m`` end-effector frames in order and ``ee_frame_ids`` their Pinocchio indices;
+    ``source`` says where the model came from. Treat ``model`` as read-only.
     """
 
     model: pin.Model
     joint_names: tuple
-    ee_frame: str
-    ee_frame_id: int
+    ee_frames: tuple
+    ee_frame_ids: tuple
     source: str
 
     @property
+    def ee_frame(self) -> str:
+        """The first end-effector frame (the only one when m = 1)."""
+        return self.ee_frames[0]
+
+    @property
+    def ee_frame_id(self) -> int:
+        """Pinocchio index of :attr:`ee_frame`."""
+        return self.ee_frame_ids[0]
+
+    @property
     def n(self) -> int:
-        """Number of arm joints (the arm's degrees of freedom)."""
+        """Number of arm joints (their velocity coordinates, ``v[6:]``)."""
         return len(self.joint_names)
+
+    @property
+    def m(self) -> int:
+        """Number of end effectors."""
+        return len(self.ee_frames)
+
+    @property
+    def r(self) -> int:
+        """Redundancy ``n - 6 m``: the number of self-motion speeds (the core needs >= 0)."""
+        return self.n - 6 * self.m
+
+    @property
+    def continuous_joints(self) -> tuple:
+        """Indices into the arm joints (``joint_names``) of the continuous joints."""
+        return tuple(i for i, j in enumerate(self.model.joints[2:]) if j.nq == 2)
+
+    def pinocchio_configuration(self, q: np.ndarray) -> np.ndarray:
+        """Pinocchio's ``q`` (``model.nq``) from the core's ``q`` (``7 + n``, angles for the
+        continuous joints): each continuous joint's angle becomes its ``(cos, sin)``. Returns
+        ``q`` itself when the robot has no continuous joint."""
+        cont = self.continuous_joints
+        if not cont:
+            return q
+        out = np.empty(self.model.nq)
+        src = 0
+        for j, joint in enumerate(self.model.joints[1:]):
+            dst = joint.idx_q
+            if joint.nq == 2 and j >= 1:
+                out[dst], out[dst + 1] = np.cos(q[src]), np.sin(q[src])
+                src += 1
+            else:
+                out[dst:dst + joint.nq] = q[src:src + joint.nq]
+                src += joint.nq
+        return out
 
     @property
     def base_frame(self) -> str:
@@ -89,8 +180,10 @@ def _robots_dir():
 def example_urdf(name: str) -> Path:
     """The URDF file of the example-robot-data robot ``name`` (a key of :data:`ROBOTS`)."""
     if name not in ROBOTS:
+        several = sorted(set(ROBOTS) - set(ONE_ARM))
         raise UnknownRobotError(
-            f'unknown robot {name!r}; known robots: {", ".join(sorted(ROBOTS))}')
+            f'unknown robot {name!r}; known robots: {", ".join(ONE_ARM)} (one end effector), '
+            f'{", ".join(several)} (several)')
     return _robots_dir() / ROBOTS[name].urdf
 
 
@@ -202,24 +295,65 @@ def _override_base(model, base_mass, base_com, base_inertia):
     model.inertias[1] = pin.Inertia(mass, com, inertia)
 
 
+def _ee_frames(model, ee_frames, argument):
+    """The ids of the EE frames ``ee_frames`` (names, in order), checked: each a frame of the
+    model, none given twice, each moved by some arm joint."""
+    frames = tuple(ee_frames)
+    if not frames or not all(isinstance(f, str) and f for f in frames):
+        raise RobotConfigError(f'{argument}={list(frames)!r}: give one or more frame names',
+                               argument)
+    for frame in frames:
+        if frames.count(frame) > 1:
+            raise RobotConfigError(
+                f'{argument}: frame {frame!r} is given {frames.count(frame)} times among the '
+                f'{len(frames)} end-effector frames', argument)
+        if not model.existFrame(frame):
+            links = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
+            error = UnknownFrameError(
+                f'unknown end-effector frame {frame!r}; link frames: {", ".join(links)}')
+            error.argument = argument
+            raise error
+    ids = tuple(model.getFrameId(frame) for frame in frames)
+    for frame, fid in zip(frames, ids):
+        if model.frames[fid].parentJoint <= 1:
+            raise RobotConfigError(
+                f'{argument}: frame {frame!r} is moved by none of the {model.nv - 6} arm joints '
+                '(it is fixed to the base)', argument)
+    return ids
+
+
+def check_counts(robot) -> None:
+    """Raise :class:`ParameterError` (parameter ``robot``, as the node names it) unless the
+    redundancy ``r = n - 6 m`` of ``robot`` is >= 0: with fewer than six joints per end
+    effector, Gamma cannot have full row rank. One line naming the counts."""
+    if robot.r < 0:
+        raise ParameterError(
+            'robot', robot.source,
+            f'{robot.m} end effector(s) {list(robot.ee_frames)} need at least {6 * robot.m} '
+            f'arm joints; it has n = {robot.n} (r = n - 6 m = {robot.r} < 0)')
+
+
 def load_robot(name: str | None = None, *, urdf_path: str | Path | None = None,
-               urdf_string: str | None = None, ee_frame: str | None = None,
-               locked_joints: Sequence[str] | None = None, base_mass: float | None = None,
-               base_com: Sequence[float] | None = None,
+               urdf_string: str | None = None, ee_frames: Sequence[str] | None = None,
+               ee_frame: str | None = None, locked_joints: Sequence[str] | None = None,
+               base_mass: float | None = None, base_com: Sequence[float] | None = None,
                base_inertia: Sequence[float] | Sequence[Sequence[float]] | None = None
                ) -> 'RobotDescription':
     """Load a robot on a free-flying base.
 
     Exactly one source: ``name`` (a key of :data:`ROBOTS`), ``urdf_path`` (a URDF file) or
-    ``urdf_string`` (URDF XML, the ``robot_description`` convention). ``ee_frame`` names the
-    end-effector frame (a robot's default, else required). ``locked_joints`` names arm joints
+    ``urdf_string`` (URDF XML, the ``robot_description`` convention). ``ee_frames`` names the
+    end-effector frames in order (a robot's defaults, else required); ``ee_frame`` is the
+    one-frame shorthand ``ee_frames=[ee_frame]`` (give one of the two). Each must be a frame
+    of the model, given once, and moved by some arm joint. ``locked_joints`` names arm joints
     to fix at their neutral position (a robot's default list when ``None``; pass ``()`` to
     lock none). ``base_mass`` [kg], ``base_com`` (3, base frame) [m] and ``base_inertia``
     (diagonal 3-vector or 3x3 about the base CoM) [kg m^2] override the base body's
     inertia, e.g. to model a spacecraft bus; components left ``None`` keep the URDF's.
 
-    The arm joints left must each have one configuration and one velocity coordinate
-    (revolute or prismatic); continuous joints must be locked.
+    The arm joints left must each have one velocity coordinate: revolute, prismatic or
+    continuous (see the module's docstring for the configuration of a continuous joint).
+    The cores also need ``n >= 6 m`` (:func:`check_counts`).
 
     Raises :class:`UnknownRobotError`, :class:`UnknownFrameError`,
     :class:`UnknownJointError` or :class:`RobotConfigError` (all ``ValueError``).
@@ -229,18 +363,28 @@ def load_robot(name: str | None = None, *, urdf_path: str | Path | None = None,
     if locked_joints is None:
         locked_joints = spec.locked_joints if spec else ()
     model = _lock(model, tuple(locked_joints))
-    if ee_frame is None:
+    if ee_frame is not None and ee_frames is not None:
+        raise RobotConfigError('give ee_frames or ee_frame, not both', 'ee_frames')
+    argument = 'ee_frames' if ee_frames is not None else 'ee_frame'
+    if ee_frame is not None:
+        ee_frames = (ee_frame,)
+    elif isinstance(ee_frames, str):
+        ee_frames = (ee_frames,)
+    if ee_frames is None:
         if spec is None:
-            raise RobotConfigError('ee_frame is required when loading from a URDF', 'ee_frame')
-        ee_frame = spec.ee_frame
-    if not model.existFrame(ee_frame):
-        frames = [f.name for f in model.frames if f.type == pin.FrameType.BODY]
-        raise UnknownFrameError(
-            f'unknown end-effector frame {ee_frame!r}; link frames: {", ".join(frames)}')
+            raise RobotConfigError('ee_frames is required when loading from a URDF',
+                                   'ee_frames')
+        ee_frames = spec.ee_frames
+    ids = _ee_frames(model, ee_frames, argument)
     for j in range(2, model.njoints):
-        if model.joints[j].nq != 1 or model.joints[j].nv != 1:
+        joint = model.joints[j]
+        # Pinocchio's unbounded revolute joints: JointModelRUBX/Y/Z, RevoluteUnboundedUnaligned.
+        name = joint.shortname()
+        continuous = joint.nq == 2 and (name.startswith('JointModelRUB') or 'Unbounded' in name)
+        if joint.nv != 1 or (joint.nq != 1 and not continuous):
             raise RobotConfigError(
-                f'joint {model.names[j]!r} is not a 1-DOF revolute/prismatic joint; lock it')
+                f'joint {model.names[j]!r} is not a 1-DOF revolute, prismatic or continuous '
+                'joint; lock it')
     _override_base(model, base_mass, base_com, base_inertia)
-    return RobotDescription(model=model, joint_names=tuple(model.names)[2:], ee_frame=ee_frame,
-                            ee_frame_id=model.getFrameId(ee_frame), source=source)
+    return RobotDescription(model=model, joint_names=tuple(model.names)[2:],
+                            ee_frames=tuple(ee_frames), ee_frame_ids=ids, source=source)

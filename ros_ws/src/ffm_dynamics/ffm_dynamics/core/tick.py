@@ -12,14 +12,25 @@ __all__ = ['Tick', 'tick_from_fields']
 
 @dataclass(frozen=True)
 class Tick:
-    """Everything one tick computes; ``N = 6 + n``, ``N_ext = 13`` (n = 7) or ``12`` (n = 6).
+    """Everything one tick computes, for ``m`` end effectors and ``n`` arm joints.
+
+    Sizes: ``N = 6 + n`` generalized velocities, ``r = n - 6 m >= 0`` self-motion speeds,
+    ``G = 6 + 6 m`` rows of Gamma; ``N_ext = G + r = N`` rows of Gamma_ext (13 for one EE
+    and 7 joints, 12 for one EE and 6). Row blocks of Gamma and of the reduced coordinates
+    ``nu = Gamma_ext v``: ``[v_c (3); w_b (3); nu_e1_oplus (6); ...; nu_em_oplus (6);
+    zeta (r)]``, the EEs in the order of ``ee_frames``.
 
     Frames: ``w`` world (inertial), ``b`` base, ``c`` system CoM with world orientation,
-    ``e`` end effector. Velocities in Pinocchio's free-flyer convention (base twist in the
-    base frame). SI units. Arrays are float64 and new on every tick, except that a frozen
-    tick returns the very (read-only) ``j_oplus_inv``, ``n_hat``, ``k_hat`` and ``z_a`` of
-    the tick it froze; fields of one tick may share memory. Treat them all as read-only.
-    Every field is finite.
+    ``e_i`` end effector i. Velocities in Pinocchio's free-flyer convention (base twist in
+    the base frame). SI units. Arrays are float64 and new on every tick, except that a
+    frozen tick returns the very (read-only) ``j_oplus_inv``, ``n_hat``, ``k_hat``, ``z_a``,
+    ``n_basis``, ``k_basis`` and ``z_basis`` of the tick it froze; fields of one tick may
+    share memory. Treat them all as read-only. Every field is finite.
+
+    The fields named for one EE or one self-motion vector (``nu_e_oplus`` aside, which
+    stacks the EEs) keep their single-EE meaning: ``ee_position_com`` and ``ee_rotation``
+    are those of the first EE; ``n_hat``, ``k_hat``, ``z_a``, ``zeta`` and ``mu_k`` are the
+    first column (entry) of their general counterparts, which is all of them when r = 1.
     """
 
     sigma_g: float
@@ -29,7 +40,7 @@ class Tick:
     kappa: float
     """sigma_max / sigma_min of Gamma, capped at 1 / machine epsilon."""
     sigma_min_j: float
-    """sigma_min(J_oplus)."""
+    """sigma_min of the stacked J_oplus (6 m x n): the smallest of its 6 m singular values."""
     tier: Tier
     ticks_in_tier: int
     """Consecutive ticks in ``tier``, this one included."""
@@ -51,21 +62,22 @@ class Tick:
     v_c: np.ndarray
     """(3,) CoM velocity, world frame [m/s] (Pinocchio's ``data.vcom[0]``)."""
     nu_e_oplus: np.ndarray
-    """(6,) EE twist about the CoM, [linear; angular] in frame e [m/s, rad/s]."""
+    """(6 m,) EE twists about the CoM, stacked in EE order; each [linear; angular] in its
+    frame e_i [m/s, rad/s]."""
     zeta: float
-    """Self-motion speed z_a^T v (0 for n = 6)."""
+    """First self-motion speed ``zetas[0]`` (0 for r = 0)."""
     j_oplus: np.ndarray
-    """(6, n) circumcentroidal EE Jacobian."""
+    """(6 m, n) stacked circumcentroidal EE Jacobian [J_oplus_1; ...; J_oplus_m]."""
     j_oplus_inv: np.ndarray
-    """(n, 6) the tier's inverse of J_oplus."""
+    """(n, 6 m) the tier's inverse of J_oplus."""
     gamma: np.ndarray
-    """(12, N) coordinated map [v_b; w_b; qdot] -> [v_c; w_b; nu_e_oplus]."""
+    """(G, N) coordinated map [v_b; w_b; qdot] -> [v_c; w_b; nu_e1_oplus; ...]."""
     gamma_dot: np.ndarray
-    """(12, N) time derivative of Gamma along v."""
+    """(G, N) time derivative of Gamma along v."""
     gamma_ext: np.ndarray
-    """(N_ext, N) [Gamma; z_a^T] (Gamma for n = 6)."""
+    """(N_ext, N) [Gamma; Z_a^T] (Gamma for r = 0)."""
     gamma_ext_dot: np.ndarray
-    """(N_ext, N) its time derivative (ruler row 0 when frozen)."""
+    """(N_ext, N) its time derivative (ruler rows 0 when frozen)."""
     gamma_ext_inv: np.ndarray
     """(N, N_ext) inverse of gamma_ext."""
     m: np.ndarray
@@ -73,31 +85,62 @@ class Tick:
     c: np.ndarray
     """(N, N) Coriolis matrix C(q, v) (Mdot = C + C^T)."""
     m_hat: np.ndarray
-    """(N_ext, N_ext) Gamma_ext^-T M Gamma_ext^-1 = blockdiag(m E, M_breve, mu_k)."""
+    """(N_ext, N_ext) Gamma_ext^-T M Gamma_ext^-1 = blockdiag(m E, M_breve, mu_K)."""
     c_hat: np.ndarray
     """(N_ext, N_ext) Gamma_ext^-T (C - M Gamma_ext^-1 Gamma_ext_dot) Gamma_ext^-1."""
     m_breve: np.ndarray
-    """(9, 9) attitude + end-effector block of m_hat."""
+    """(3 + 6 m, 3 + 6 m) attitude + end-effector block of m_hat, m_hat[3:G, 3:G]."""
     c_breve: np.ndarray
-    """(9, 9) attitude + end-effector block of c_hat."""
+    """(3 + 6 m, 3 + 6 m) attitude + end-effector block of c_hat."""
     c_c: np.ndarray
-    """(9, 3) coupling of v_c into the breve block (zero up to round-off)."""
+    """(3 + 6 m, 3) coupling of v_c into the breve block (zero up to round-off)."""
     decoupling_residual: float
     """Largest |entry| of m_hat's off-diagonal blocks / largest |entry| of m_hat."""
     n_hat: np.ndarray
-    """(n,) unit self-motion direction of the arm ((0,) for n = 6)."""
+    """(n,) first self-motion direction n_basis[:, 0] ((0,) for r = 0)."""
     k_hat: np.ndarray
-    """(N,) self-motion [-Jbar_v n_hat; 0; n_hat], Gamma k_hat = 0 ((0,) for n = 6)."""
+    """(N,) k_basis[:, 0] = [-Jbar_v n_hat; 0; n_hat], Gamma k_hat = 0 ((0,) for r = 0)."""
     z_a: np.ndarray
-    """(N,) mass-weighted ruler M k_hat / mu_k ((0,) for n = 6)."""
+    """(N,) z_basis[:, 0]; for r = 1 the mass-weighted ruler M k_hat / mu_k ((0,) for
+    r = 0)."""
     mu_k: float
-    """m_hat[-1, -1]: k_hat^T M k_hat unless frozen (0 for n = 6)."""
+    """m_hat[G, G] = mu_k_matrix[0, 0]: k_hat^T M k_hat unless frozen (0 for r = 0)."""
     ruler_alignment: float
-    """z_a^T k(q), k(q) the current self-motion vector: 1 unless frozen (1 for n = 6)."""
+    """For r = 1, z_a^T k(q), k(q) the current self-motion vector (signed); for r > 1,
+    ``ruler_sigma_min``; 1 unless frozen, and for r = 0."""
     ee_position_com: np.ndarray
-    """(3,) p_e - p_c: EE origin from the system CoM, world axes [m]."""
+    """(3,) p_e1 - p_c: the first EE's origin from the system CoM, world axes [m]."""
     ee_rotation: np.ndarray
-    """(3, 3) R_we: the EE frame's orientation in the world."""
+    """(3, 3) R_we1: the first EE frame's orientation in the world."""
+    ee_frames: tuple
+    """(m,) names of the EE frames, in the order of the row blocks."""
+    r: int
+    """Redundancy n - 6 m: the number of self-motion speeds."""
+    ee_positions_com: np.ndarray
+    """(m, 3) p_ei - p_c for each EE, world axes [m]."""
+    ee_rotations: np.ndarray
+    """(m, 3, 3) R_wei for each EE."""
+    ee_sigma_block: np.ndarray
+    """(m,) sigma_min(J_oplus_i), each EE's 6 x n block alone."""
+    ee_sigma_held: np.ndarray
+    """(m,) sigma_min(J_oplus_i P_-i), P_-i the projector onto the kernel of the other EEs'
+    blocks: EE i's motion about the CoM with the others held still about it. Always
+    sigma_min_j <= ee_sigma_held[i] <= ee_sigma_block[i]; all equal for m = 1."""
+    limiting_ee: int
+    """argmin of ee_sigma_held: the EE that limits sigma_G."""
+    n_basis: np.ndarray
+    """(n, r) orthonormal basis of ker J_oplus, continued from tick to tick (Procrustes)."""
+    k_basis: np.ndarray
+    """(N, r) K_hat = [-Jbar_v N_hat; 0; N_hat]: Gamma K_hat = 0."""
+    z_basis: np.ndarray
+    """(N, r) Z_a = M K_hat mu_K^-1 (rows 0:3 zero): the ruler, zeta = Z_a^T v."""
+    mu_k_matrix: np.ndarray
+    """(r, r) m_hat[G:, G:]: K_hat^T M K_hat unless frozen."""
+    zetas: np.ndarray
+    """(r,) self-motion speeds Z_a^T v."""
+    ruler_sigma_min: float
+    """sigma_min(Z_a^T K_hat(q)) (r x r), K_hat(q) the current basis: 1 unless frozen (1 for
+    r = 0). Gamma_ext is invertible iff it is not zero."""
 
 
 _new = object.__new__
@@ -108,7 +151,7 @@ def tick_from_fields(fields):
     """The :class:`Tick` equal to ``Tick(**fields)``; ``fields`` must name every field once.
 
     The generated ``__init__`` of a frozen dataclass pays an ``object.__setattr__`` per field,
-    about 6 us for the 39 fields; here the dict (which the caller gives up) becomes the
+    about 8 us for the 52 fields; here the dict (which the caller gives up) becomes the
     instance's ``__dict__`` in one call.
     """
     tick = _new(Tick)
