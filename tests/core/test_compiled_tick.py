@@ -43,7 +43,7 @@ MAP_FIELDS = ('mass', 'p_bc', 'jbar_v', 'v_c', 'nu_e_oplus', 'j_oplus', 'gamma',
               'm', 'c', 'ee_position_com', 'ee_rotation', 'sigma_max', 'j_oplus_inv', 'n_hat',
               'k_hat', 'ee_positions_com', 'ee_rotations', 'n_basis', 'k_basis')
 # Singular values: LAPACK's backward error is eps * sigma_max, whatever sigma_min is.
-SIGMA_FIELDS = ('sigma_g', 'sigma_min_j', 'ee_sigma_block', 'ee_sigma_held')
+SIGMA_FIELDS = ('sigma_g', 'sigma_min_j', 'ee_sigma_block')
 
 
 def _rel(a, b, scale=None):
@@ -67,8 +67,11 @@ def _assert_ticks_match(compiled, reference, v):
     if reference.kappa >= KAPPA_SINGULAR:
         return
     tol = ROUND_OFF * max(1.0, reference.kappa / KAPPA_FREE)
+    # The held measure goes through the kernel of the other EEs' rows, whose round-off grows
+    # as they near a singularity: like the inverse, by kappa.
+    assert _rel(compiled.ee_sigma_held, reference.ee_sigma_held, reference.sigma_max) < tol
     for name in fields - set(EXACT_FIELDS) - set(MAP_FIELDS) - set(SIGMA_FIELDS) - {
-            'c_c', 'decoupling_residual', 'zeta', 'zetas'}:
+            'ee_sigma_held', 'c_c', 'decoupling_residual', 'zeta', 'zetas'}:
         assert _rel(getattr(compiled, name), getattr(reference, name)) < tol, name
     # c_c and the residual are round-off themselves: against C_hat's scale, and absolute.
     c_scale = np.max(np.abs(reference.c_hat))
