@@ -66,7 +66,9 @@ def _with_probes(path, probes):
 
 
 def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyzed, tmp_path):
-    driver = NodeDriver()  # the node as its own process, past the probe handshake
+    # The node as its own process, past the probe handshake; every joint state ticked (the
+    # replayer may offer them faster than the node ticks, and the default sheds those).
+    driver = NodeDriver("-p", "backlog:=all")
     replay = None
     try:
         # The node's side of the new match can trail the replayer's by more than the default

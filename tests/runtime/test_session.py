@@ -150,3 +150,53 @@ def test_a_lapack_failure_is_counted_and_the_next_input_served(robot):
 def test_an_unknown_tick_mode_is_refused(core, robot):
     with pytest.raises(ValueError, match="tick_mode"):
         _session(core, robot, tick_mode="sometimes")
+
+
+def test_queued_joint_states_tick_the_newest_and_count_the_others_as_shed(core, robot):
+    """Three joint states queued behind one another: the newest is the one ticked (the core's
+    tick of its own state, with the base state stamped at or before it), the two older ones
+    are counted as shed, and the report warns that the node is overloaded."""
+    session = _session(core, robot)
+    for k in (1, 2, 3):
+        q, v = state(robot, base_x=0.1 * k)
+        session.base_state(base_input(q, v, T0 + 10 * k * MS))
+    queued = [joint_input(robot, *state(robot, q4=q4), T0 + (11 + 10 * i) * MS)
+              for i, q4 in enumerate((-1.5, -1.0, -0.2))]
+    served = session.newest_joint_state(queued)
+    q, v = state(robot, q4=-0.2, base_x=0.3)
+    reference = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"]).step(q, v)
+    assert served.stamp_ns == T0 + 31 * MS
+    # The base state's quaternion is normalized on intake: round-off apart, the same state.
+    np.testing.assert_allclose(served.tick.gamma, reference.gamma, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose(served.q_base, q[0:7], rtol=0, atol=1e-15)
+    health = session.health
+    assert (health.ticks, health.shed_total, health.joint_states) == (1, 2, 3)
+    report = health.report(T0 + 1000 * MS)
+    assert (report.level, report.message) == (
+        Level.WARN, "overloaded: 2 joint state(s) shed for newer ones")
+    values = dict(report.values)
+    # Shed 2 in the 2 s since the session began (start_ns 0): 1 per second.
+    assert values["shed_total"] == "2" and values["shed_rate_hz"] == "1.0"
+    assert values["joint_states_total"] == "3"
+
+
+def test_every_joint_state_offered_is_ticked_shed_rejected_or_waited_for(core, robot):
+    """Waited (before any base state), shed, ticked one by one or as the newest, and a newest
+    that does not decode: each joint state counted once, under one of the four."""
+    session = _session(core, robot)
+    q, v = state(robot)
+    assert isinstance(session.newest_joint_state([joint_input(robot, q, v, T0)]), Waiting)
+    session.base_state(base_input(q, v, T0))
+    assert isinstance(session.joint_state(joint_input(robot, q, v, T0 + MS)), Served)
+    older = [joint_input(robot, q, v, T0 + k * MS) for k in (2, 3)]
+    assert isinstance(session.newest_joint_state([*older, joint_input(robot, q, v, T0 + 4 * MS)]),
+                      Served)
+    rejected = session.newest_joint_state([joint_input(robot, q, v, T0 + 5 * MS),
+                                           b"\x00\x01\x00\x00\x01"])
+    assert rejected.reason == "joint_state_malformed"
+    health = session.health
+    assert (health.ticks, health.shed_total, sum(health.rejected.values()), health.waited) == (
+        2, 3, 1, 1)
+    assert health.joint_states == 7 == health.ticks + health.shed_total + sum(
+        health.rejected.values()) + health.waited
+    assert health.report(T0 + 1000 * MS).level == Level.WARN

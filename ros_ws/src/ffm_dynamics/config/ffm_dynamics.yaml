@@ -28,6 +28,7 @@
     tick_mode: joint_state    # joint_state: tick per joint state; timer: at tick_rate
     tick_rate: 500.0          # [Hz] timer mode only
     executor: lean            # serving loop: lean, single_threaded or events (make bench compares)
+    backlog: newest           # joint states queued during a tick: newest (others shed) or all
     stale_timeout: 0.1        # [s] largest base-state age relative to the joint state
     reduced_dynamics_decimation: 1   # publish ~/reduced_dynamics every N-th tick
     diagnostics_period: 1.0   # [s]

@@ -16,20 +16,23 @@ robot_description"; a new description rebuilds the model (the core starts afresh
 unusable one is refused with its reason in the log and ``/diagnostics``.
 
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
-(every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick used
-and published as the CDR bytes :mod:`ffm_dynamics.runtime.cdr_out` writes from the tick;
+(every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
+used and published as the CDR bytes :mod:`ffm_dynamics.runtime.cdr_out` writes from the tick;
 ``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
 :mod:`ffm_dynamics.ros.markers`) at ``markers_rate`` while subscribed. All numbers are the
 core's (:mod:`ffm_dynamics.core`): the node is DDS glue around
 :class:`ffm_dynamics.runtime.session.Session` (shared with ``ffm-analyze``), which pairs,
 validates, ticks and counts; in the default tick mode the inputs are served by the lean loop of
-:mod:`ffm_dynamics.ros.spin`. Nothing inside a tick ends the node: a refused input or a failed
-tick is counted in ``/diagnostics`` and logged (at most every ``LOG_THROTTLE`` seconds), and the
-next input is served.
+:mod:`ffm_dynamics.ros.spin`. Joint states that queued up while a tick ran (inputs faster than
+the node ticks) are shed for the newest, counted in ``/diagnostics`` and warned of at most
+every ``OVERLOAD_LOG_PERIOD`` seconds (``backlog: all`` ticks each instead). Nothing inside a
+tick ends the node: a refused input or a failed tick is counted in ``/diagnostics`` and logged
+(at most every ``LOG_THROTTLE`` seconds), and the next input is served.
 """
 
 import gc
 import sys
+import time
 from dataclasses import asdict
 
 import numpy as np
@@ -44,7 +47,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ffm_dynamics.core import DynamicsCore
 from ffm_dynamics.core.tiers import Thresholds
-from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros import lean_wait, stopping
 from ffm_dynamics.ros.diagnostics import diagnostic_array
 from ffm_dynamics.ros.markers import Elbow, build_markers
 from ffm_dynamics.ros.params import (
@@ -83,6 +86,8 @@ MARKER_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                         durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Log a rejected input at most this often [s]; every rejection is still counted.
 LOG_THROTTLE = 2.0
+# Warn that the node is overloaded (joint states shed) at most this often [s].
+OVERLOAD_LOG_PERIOD = 5.0
 
 
 class DynamicsNode(Node):
@@ -98,6 +103,8 @@ class DynamicsNode(Node):
         Thresholds.validated(**self.params.thresholds)
         self.robot = self.core = self.session = self._last_served = None
         self._outputs = None
+        self._newest_only = self._sheds_backlog()
+        self._overload_logged = -OVERLOAD_LOG_PERIOD
         self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
         self._description = None
@@ -130,6 +137,16 @@ class DynamicsNode(Node):
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
         self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
+
+    def _sheds_backlog(self) -> bool:
+        """Whether queued joint states are shed for the newest (``backlog``, joint_state
+        mode; in timer mode the session ticks the newest anyway)."""
+        if self.params.backlog != 'newest' or self.params.tick_mode != 'joint_state':
+            return False
+        refused = lean_wait.unsupported()
+        if refused:
+            self.get_logger().warning(f'{refused}: every joint state is ticked (backlog: all)')
+        return not refused
 
     def _core_for(self, urdf: str) -> DynamicsCore:
         """A core for the robot the parameters describe, from the URDF XML ``urdf`` if given,
@@ -187,7 +204,25 @@ class DynamicsNode(Node):
         if self.session is None:
             self.health.received('joint_states')
             return
-        self._handle(self.session.joint_state(raw))
+        queued = lean_wait.take_waiting(self.inputs[1]) if self._newest_only else None
+        if queued:
+            self._serve_newest(raw, queued)
+        else:
+            self._handle(self.session.joint_state(raw))
+
+    def _serve_newest(self, raw: bytes, queued: list):
+        """Overloaded (``backlog: newest``): joint states ``queued`` behind ``raw`` (CDR,
+        oldest first). The base states that came with them are taken first, so that the
+        newest pairs as it would have on time; it is ticked, the others shed (counted)."""
+        for base in lean_wait.take_waiting(self.inputs[0]):
+            self._on_base_state(base)
+        self._handle(self.session.newest_joint_state((raw, *queued)))
+        now = time.monotonic()
+        if now - self._overload_logged >= OVERLOAD_LOG_PERIOD:
+            self._overload_logged = now
+            self.get_logger().warning(
+                f'overloaded: joint states come faster than the node ticks; ticking the newest, '
+                f'{self.health.shed_total} shed so far (backlog: all ticks each)')
 
     def _on_timer(self):
         if self.session is not None:

@@ -19,7 +19,7 @@ try:
 except ImportError:  # a future rclpy may move it: unsupported() then says so
     _rclpy = None
 
-__all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'unsupported']
+__all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'take_waiting', 'unsupported']
 
 #: The rclpy release series (major.minor) whose wait-set binding this module was written for.
 RCLPY_SERIES = '7.1'
@@ -125,3 +125,15 @@ def take_all(subscriptions, stop) -> None:
             if taken is not None:
                 sub.callback(taken[0])
                 took = True
+
+
+def take_waiting(subscription) -> list:
+    """Every message waiting on ``subscription`` (oldest first), taken without its callback:
+    what queued up in its history while the node was busy. Callable from any serving loop's
+    callback (the stock executors then find nothing left to take, and skip)."""
+    taken = []
+    handle, msg_type, raw = subscription.handle, subscription.msg_type, subscription.raw
+    with handle:
+        while (message := handle.take_message(msg_type, raw)) is not None:
+            taken.append(message[0])
+    return taken

@@ -45,7 +45,7 @@ from ffm_dynamics.core import (
     RobotConfigError,
     load_robot,
 )
-from ffm_dynamics.runtime.session import TICK_MODES
+from ffm_dynamics.runtime.session import BACKLOGS, TICK_MODES
 
 from .spin import EXECUTORS
 
@@ -314,6 +314,10 @@ DYNAMICS_PARAMETERS = (
           "project's, see ffm_dynamics.ros.spin), 'single_threaded' or 'events' (rclpy's stock "
           "and events executors); timer mode serves with 'single_threaded' unless 'events'",
           choices=EXECUTORS),
+    Param('backlog', Type.STRING, 'newest', "joint states queued while a tick ran (the node "
+          "overloaded): 'newest' ticks only the newest, the others counted as shed in "
+          "/diagnostics; 'all' ticks each in turn (a bag replayed into the node)",
+          choices=BACKLOGS),
     Param('markers_rate', Type.DOUBLE, 30.0, 'rate of ~/markers (RViz MarkerArray), built '
           'only while subscribed [Hz]', range=(0.1, 1000.0)),
 )
@@ -398,6 +402,7 @@ class DynamicsParameters:
     cpu_dma_latency: int
     robot_description_topic: str
     executor: str
+    backlog: str
     markers_rate: float
 
     @classmethod

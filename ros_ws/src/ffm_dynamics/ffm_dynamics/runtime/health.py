@@ -1,11 +1,12 @@
 # SPDX-License-Identifier: Apache-2.0
 """The dynamics session's health: counts, rates and the status built from them; no ROS here.
 
-Levels: OK; WARN while waiting for the model (a ``robot_description``) or for the first
-base state (``waiting_for``), when the damped tier is in force or an input was stale or
-rejected since the last report; ERROR when the frozen tier is in force or no input arrived
-since the last report. Rates are messages per second over the period since the last report.
-:mod:`ffm_dynamics.ros.diagnostics` turns a report into ``/diagnostics``.
+Levels: OK; WARN while waiting for the model (a ``robot_description``) or for the first base
+state (``waiting_for``), when the damped tier is in force, an input was stale or rejected, or
+joint states were shed (the node overloaded) since the last report; ERROR when the frozen tier
+is in force or no input arrived since the last report. Rates are messages per second over the
+period since the last report. :mod:`ffm_dynamics.ros.diagnostics` turns a report into
+``/diagnostics``.
 """
 
 from collections import Counter
@@ -42,6 +43,10 @@ class Health:
         self.rejected = Counter()
         """Rejected inputs by reason since the start (``numerical_failure`` included)."""
         self.ticks = 0
+        self.joint_states = 0
+        """Joint states received since the start: each is ticked, shed, rejected or waited."""
+        self.shed_total = 0
+        """Joint states skipped since the start because a newer one was queued behind them."""
         self.last_tier = None
         self.last_sigma_g = float('nan')
         self.last_reject = ''
@@ -60,6 +65,8 @@ class Health:
     def received(self, what: str):
         """Count an input message (``'joint_states'`` or ``'base_state'``)."""
         self._window[what] += 1
+        if what == 'joint_states':
+            self.joint_states += 1
 
     def ticked(self, tick):
         """Count a tick of the core and keep its tier and sigma_G."""
@@ -77,6 +84,11 @@ class Health:
         self.rejected[reason] += 1
         self._window['rejected'] += 1
         self.last_reject = f'{reason}: {detail}'
+
+    def shed(self, count: int):
+        """Count ``count`` joint states skipped for a newer one (received, never ticked)."""
+        self.shed_total += count
+        self._window['shed'] += count
 
     def wait(self):
         """Count a joint state that came before the input waited for."""
@@ -100,6 +112,9 @@ class Health:
             ('tick_rate_hz', f'{rate("ticks"):.1f}'),
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
+            ('joint_states_total', str(self.joint_states)),
+            ('shed_total', str(self.shed_total)),
+            ('shed_rate_hz', f'{rate("shed"):.1f}'),
             ('waiting_for', self.waiting_for or 'nothing'),
             ('joint_states_before_base_state', str(self.waited)),
             *self.tuning.items(),
@@ -124,6 +139,9 @@ class Health:
             return Level.ERROR, 'frozen tier: J_oplus near singular'
         if window['rejected']:
             return Level.WARN, f"{window['rejected']} input(s) rejected"
+        if window['shed']:
+            return Level.WARN, (f"overloaded: {window['shed']} joint state(s) shed for newer "
+                                'ones')
         if self.last_tier == Tier.DAMPED:
             return Level.WARN, 'damped tier'
         if self.last_tier is None:

@@ -29,10 +29,13 @@ from .health import Health
 from .inputs import BaseStateInput, InputError, JointStateInput
 from .pairing import InputPairing
 
-__all__ = ['Rejected', 'Served', 'Session', 'TICK_MODES', 'Waiting']
+__all__ = ['BACKLOGS', 'Rejected', 'Served', 'Session', 'TICK_MODES', 'Waiting']
 
 #: ``joint_state``: a tick per joint state; ``timer``: a tick per :meth:`Session.on_timer`.
 TICK_MODES = ('joint_state', 'timer')
+#: What a node does with joint states that queued up while it ticked (it is overloaded):
+#: ``newest`` ticks only the newest (:meth:`Session.newest_joint_state`), ``all`` each in turn.
+BACKLOGS = ('newest', 'all')
 
 
 @dataclass(frozen=True, slots=True)
@@ -142,6 +145,22 @@ class Session:
             self._held = joints
             return None
         return self._tick(joints)
+
+    def newest_joint_state(self, messages) -> Outcome:
+        """Take joint states that queued up behind one another (CDR bytes or decoded, oldest
+        first): all are counted as received, all but the newest as shed (never decoded nor
+        ticked); the newest is taken as by :meth:`joint_state`.
+
+        An overloaded node thus serves the freshest state instead of a backlog whose outputs
+        would all be late; each joint state offered is then ticked, shed, rejected or waited
+        for (:class:`~ffm_dynamics.runtime.health.Health` counts each).
+        """
+        *older, newest = messages
+        if older:
+            for _ in older:
+                self.health.received('joint_states')
+            self.health.shed(len(older))
+        return self.joint_state(newest)
 
     def on_timer(self, now_ns: int) -> Outcome:
         """Timer mode: tick on the latest joint state if it is at most ``stale_timeout`` old
