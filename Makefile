@@ -55,13 +55,14 @@ demo-control: $(BUILD_STAMP)
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(DEMO_CONTROL_ARGS)
 
 # All benches always run (the node's and the control loop's figures also when the core misses
-# its ratio); the status is the core's ratio target (bench_core.py) and the in-process cost
-# per joint state (bench_pipeline.py).
+# its ratio); the status is the core's ratio target (bench_core.py), the in-process cost per
+# joint state (bench_pipeline.py) and the node's targets (bench_node.py: its ratios to the I/O
+# relays, p99 under overload, memory).
 bench: $(BUILD_STAMP)
 	$(ENV) { python bench/bench_core.py && core=0 || core=$$?; \
 		python bench/bench_pipeline.py && pipeline=0 || pipeline=$$?; \
-		python bench/bench_node.py; python bench/bench_control.py; \
-		exit $$(( core || pipeline )); }
+		python bench/bench_node.py && node=0 || node=$$?; python bench/bench_control.py; \
+		exit $$(( core || pipeline || node )); }
 
 clean:
 	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log

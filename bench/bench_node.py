@@ -31,8 +31,17 @@ the tick from cold caches), and, given ``--priority``, the server's threads unde
 (its ``thread_priority``; not by default: with the load and the receiver at normal priority,
 which they keep throughout, a server under SCHED_FIFO can hold them off and so lengthen its
 own measured tail). The relay is tuned the same way.
-Writes bench/results/node.json (``--results``). At the defaults, seven runs: about three
-minutes.
+Then the runs of issue 19, all outputs subscribed: an I/O relay beside the node for each
+serving loop, the relay taking both inputs raw and answering each joint state with three
+payloads made once, of the node's output sizes, so that node / I/O relay is the node's own
+work (targets ``IO_TARGETS``); an overload run, joint states at ``OVERLOAD_RATE`` with the
+default ``backlog`` (newest) beside ``backlog: all`` (target: p99 of the served ticks under
+``OVERLOAD_P99_MS``); and the first ``FIRST_SECONDS`` after the load starts, with no warm-up,
+relay, I/O relay and node side by side (the largest latency in each ``PROFILE_STEP``). The
+steady-rate node runs use ``backlog: all``, ticking every input as the relays answer each.
+The exit status is 1 when a target (the I/O ratios, the overload p99, memory) is missed.
+Writes bench/results/node.json (``--results``), with the machine (CPU model, cores, load).
+At the defaults, about eight minutes.
 """
 
 import argparse
@@ -52,13 +61,15 @@ from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot
 from ffm_dynamics.nodes.dynamics_node import INPUT_QOS, OUTPUT_QOS
 from ffm_dynamics.ros import stopping
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
-from ffm_dynamics.ros.spin import spin_with_fast_inputs
+from ffm_dynamics.ros.spin import EXECUTORS, serve, spin_with_fast_inputs
 from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.runtime.cdr import stamp_ns_from_cdr
+from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
@@ -69,6 +80,19 @@ LINGER = 1.0  # [s] the load stays after its last message
 # [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the
 # slots it missed rather than send them in a burst that a steady source would never make.
 MAX_BEHIND = 2
+# [s] the step of a run's latency profile (the largest latency in each).
+PROFILE_STEP = 0.25
+# Targets of the node against the I/O relay served by the same loop, all outputs subscribed
+# (issue 19): CPU per tick, p50, p99 at most these multiples of the relay's.
+IO_TARGETS = {'cpu_ms_per_tick': 1.3, 'p50_ms': 1.5, 'p99_ms': 1.5}
+# Overload: joint states at OVERLOAD_RATE [Hz] for OVERLOAD_SECONDS, several times what the
+# node ticks; with the default backlog (newest) the served ticks' p99 must stay under
+# OVERLOAD_P99_MS.
+OVERLOAD_RATE = 5000.0
+OVERLOAD_SECONDS = 5.0
+OVERLOAD_P99_MS = 20.0
+# [s] of the first-seconds run: no warm-up, the window starts at the load's first message.
+FIRST_SECONDS = 3.0
 # [s] between two samples of the server's CPU time and memory by the receiver.
 SAMPLE_PERIOD = 0.1
 # [MB] the memory run's resident-memory growth over its measured window that still passes:
@@ -173,6 +197,43 @@ def relay(priority, cpu_latency):
         rclpy.try_shutdown()
 
 
+def io_relay(executor):
+    """Baseline of the same I/O as the node: take both inputs raw and answer each joint state
+    with three payloads made once, of the node's output sizes (a tick of the panda written by
+    the node's own writer), its stamp copied in; no decoding, no math.
+
+    Served by ``executor`` (:data:`ffm_dynamics.ros.spin.EXECUTORS`) as the node is, so that
+    node / I/O relay is the node's own work: decode, pair, tick, write.
+    """
+    robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
+    q = np.concatenate(([0, 0, 0, 0, 0, 0, 1.0], Q_ARM))
+    tick = DynamicsCore(robot, **SUGGESTED_THRESHOLDS['panda']).step(
+        q, np.zeros(robot.model.nv))
+    writer = OutputWriter(robot.joint_names, robot.base_frame)
+    payloads = [bytearray(writer.conditioning(tick, 0)), bytearray(writer.self_motion(tick, 0)),
+                bytearray(writer.reduced_dynamics(tick, 0, 'world', q[:7], np.zeros(6)))]
+    stop = stopping.init()
+    node = rclpy.create_node('ffm_dynamics')
+    pubs = [node.create_publisher(t, f'~/{name}', OUTPUT_QOS) for t, name in (
+        (Conditioning, 'conditioning'), (SelfMotion, 'self_motion'),
+        (ReducedDynamics, 'reduced_dynamics'))]
+    pairs = list(zip(payloads, pubs))
+
+    def answer(raw):
+        for payload, pub in pairs:
+            payload[4:12] = raw[4:12]  # header.stamp, after the 4-byte encapsulation
+            pub.publish(bytes(payload))
+    inputs = (node.create_subscription(Odometry, 'base_state', _drop, INPUT_QOS, raw=True),
+              node.create_subscription(JointState, 'joint_states', answer, INPUT_QOS,
+                                       raw=True))
+    gc.freeze()
+    try:
+        serve(node, stop, executor, inputs, wake_on=inputs[1:])
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+
+
 def _child(args):
     return subprocess.Popen([sys.executable, *args], stdout=subprocess.PIPE, text=True,
                             start_new_session=True)
@@ -272,6 +333,10 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
     lat = np.array([latency for stamp, latency in received if stamp >= first_stamp_ns]) * 1e-6
     gaps = np.diff(stamps) * 1e-6
     gap = int(np.argmax(gaps)) if gaps.size else 0
+    # The largest latency [ms] in each PROFILE_STEP of the window, by the outputs' stamps.
+    slot = (stamps - first_stamp_ns) // int(PROFILE_STEP * 1e9)
+    profile = [float(lat[slot == i].max()) if np.any(slot == i) else float('nan')
+               for i in range(math.ceil(seconds / PROFILE_STEP))]
     return {'sent': sent, 'load_dropped': dropped, 'received': len(lat),
             'skipped': sent - len(lat),
             'output_rate_hz': len(lat) / seconds,
@@ -280,6 +345,7 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
             'gap_at_s': float((stamps[gap] - first_stamp_ns) * 1e-9) if gaps.size else 0.0,
             'p50_ms': float(np.percentile(lat, 50)) if len(lat) else float('nan'),
             'p99_ms': float(np.percentile(lat, 99)) if len(lat) else float('nan'),
+            'max_ms_by_step': profile,
             **_usage(samples, receipts, first_stamp_ns)}
 
 
@@ -356,7 +422,69 @@ def _refusal(priority, cpu_latency):
 
 # Rows of a run by key: the relay, then the node with each serving loop measured in it.
 LABELS = {'relay': 'relay (base)', 'dynamics': 'dynamics lean',
-          'dynamics_single_threaded': 'dyn. single_thr', 'dynamics_events': 'dynamics events'}
+          'dynamics_single_threaded': 'dyn. single_thr', 'dynamics_events': 'dynamics events',
+          'io_relay_lean': 'I/O relay lean', 'io_relay_single_threaded': 'I/O relay s_thr',
+          'io_relay_events': 'I/O relay events', 'dynamics_all': 'dyn. lean, all'}
+#: The node's row measured against each I/O relay's in the I/O run.
+IO_PAIRS = {f'io_relay_{executor}': 'dynamics' if executor == 'lean' else f'dynamics_{executor}'
+            for executor in EXECUTORS}
+
+
+def _machine():
+    """The machine of the run: CPU model (/proc/cpuinfo), cores, the 1-minute load."""
+    try:
+        model = next((line.split(':', 1)[1].strip() for line in
+                      Path('/proc/cpuinfo').read_text().splitlines()
+                      if line.startswith('model name')), 'unknown CPU')
+    except OSError:
+        model = 'unknown CPU'
+    return {'cpu': model, 'cores': os.cpu_count(), 'load_1min': os.getloadavg()[0]}
+
+
+def _io_verdicts(rows):
+    """Per executor, the node's ratios to the I/O relay's and whether each target is met."""
+    verdicts = {}
+    for relay_key, node_key in IO_PAIRS.items():
+        relay, node = rows[relay_key], rows[node_key]
+        ratios = {key: node[key] / relay[key] for key in IO_TARGETS}
+        verdicts[node_key] = {'ratios': ratios, 'met': all(
+            ratios[key] <= limit for key, limit in IO_TARGETS.items())}
+    return verdicts
+
+
+def _io_table(verdicts):
+    """Print the I/O run's ratios and targets; return whether every target is met."""
+    for node_key, verdict in verdicts.items():
+        r = verdict['ratios']
+        print(f'ratio {LABELS[node_key]} / its I/O relay: CPU per tick '
+              f'{r["cpu_ms_per_tick"]:.2f}x, p50 {r["p50_ms"]:.2f}x, p99 {r["p99_ms"]:.2f}x '
+              f'(targets {IO_TARGETS["cpu_ms_per_tick"]:g}x, {IO_TARGETS["p50_ms"]:g}x, '
+              f'{IO_TARGETS["p99_ms"]:g}x): {"met" if verdict["met"] else "NOT met"}')
+    return all(verdict['met'] for verdict in verdicts.values())
+
+
+def _overload_table(rows):
+    """Print the overload run: the served ticks' latency with each backlog; return whether
+    the default's p99 is under the target."""
+    print(f'\noverload: joint states at {OVERLOAD_RATE:g} Hz, all '
+          'outputs subscribed')
+    print(f'{"":16}{"sent":>7}{"served":>8}{"not served":>11}{"p50 ms":>9}{"p99 ms":>9}'
+          f'{"max ms":>9}')
+    for key, r in rows.items():
+        print(f'{LABELS[key]:16}{r["sent"]:7d}{r["received"]:8d}{r["skipped"]:11d}'
+              f'{r["p50_ms"]:9.3f}{r["p99_ms"]:9.3f}{max(r["max_ms_by_step"]):9.3f}')
+    met = rows['dynamics']['p99_ms'] < OVERLOAD_P99_MS
+    print(f'target: backlog newest, p99 of the served ticks under {OVERLOAD_P99_MS:g} ms: '
+          f'{"met" if met else "NOT met"}')
+    return met
+
+
+def _first_seconds_table(rows, seconds):
+    """Print the largest latency in each step of the first seconds, relay beside node."""
+    print(f'\nfirst {seconds:g} s after the load starts (no warm-up): the largest '
+          f'latency [ms] in each {PROFILE_STEP:g} s')
+    for key, r in rows.items():
+        print(f'{LABELS[key]:16}' + ''.join(f'{x:7.1f}' for x in r['max_ms_by_step']))
 
 
 def _table(title, rows, rate):
@@ -421,9 +549,17 @@ def main():
     script = str(Path(__file__).resolve())
     node_args = ['-m', 'ffm_dynamics.nodes.dynamics_node', '--ros-args',
                  '--params-file', str(CONFIG)]
-    runs = {'normal': {'relay': [script, 'relay', '0', '-1'], 'dynamics': node_args,
-                       'dynamics_single_threaded': [*node_args, '-p', 'executor:=single_threaded'],
-                       'dynamics_events': [*node_args, '-p', 'executor:=events']}}
+    # At a steady rate the node ticks every input as the relays answer each (backlog all);
+    # the overload run measures the default, which sheds.
+    every = [*node_args, '-p', 'backlog:=all']
+    runs = {'normal': {'relay': [script, 'relay', '0', '-1'], 'dynamics': every,
+                       'dynamics_single_threaded': [*every, '-p', 'executor:=single_threaded'],
+                       'dynamics_events': [*every, '-p', 'executor:=events']}}
+    io_runs = {}
+    for relay_key, node_key in IO_PAIRS.items():
+        executor = relay_key.removeprefix('io_relay_')
+        io_runs[relay_key] = [script, 'io_relay', executor]
+        io_runs[node_key] = [*every, '-p', f'executor:={executor}']
     priority, latency, refusals = args.priority, args.cpu_latency, []
     if priority and (refused := _refusal(priority, -1)):
         priority, refusals = 0, refusals + [refused]
@@ -433,12 +569,14 @@ def main():
         [f'cpu_dma_latency {latency} us'] if latency >= 0 else [])
     if tuning:
         runs['tuned'] = {'relay': [script, 'relay', str(priority), str(latency)],
-                         'dynamics': [*node_args, '-p', f'thread_priority:={priority}',
+                         'dynamics': [*every, '-p', f'thread_priority:={priority}',
                                       '-p', f'cpu_dma_latency:={latency}']}
+    machine = _machine()
     results = {'rate_hz': args.rate, 'seconds': args.seconds,
-               'tuning': ', '.join(tuning) or 'none'}
+               'tuning': ', '.join(tuning) or 'none', 'machine': machine}
     print(f'node benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
-          'from another process')
+          f"from another process; {machine['cpu']}, {machine['cores']} cores, 1-minute load "
+          f"{machine['load_1min']:.1f}")
     titles = {'normal': "the node's defaults (normal scheduling, no CPU latency request) with "
                         'each serving loop',
               'tuned': f"real-time tuned ({', '.join(tuning)}) relay and node"}
@@ -448,16 +586,40 @@ def main():
                 for key, server_args in servers.items()}
         results[name] = rows
         _table(f'{titles[name]} (load and receiver: normal)', rows, args.rate)
-    passed = True
+    rows = {key: measure(server_args, args.rate, args.seconds, full_output=True)
+            for key, server_args in io_runs.items()}
+    _table('I/O relays (the three outputs, pre-made) and the node, each serving loop, all '
+           'outputs subscribed', {'relay': results['normal']['relay'], **rows}, args.rate)
+    verdicts = _io_verdicts(rows)
+    results['io'] = {**rows, 'verdicts': verdicts}
+    io_met = _io_table(verdicts)
+    overload_seconds = min(OVERLOAD_SECONDS, args.seconds)
+    rows = {'dynamics': measure(node_args, OVERLOAD_RATE, overload_seconds, full_output=True),
+            'dynamics_all': measure([*node_args, '-p', 'backlog:=all'], OVERLOAD_RATE,
+                                    overload_seconds, full_output=True)}
+    overload_met = _overload_table(rows)
+    results['overload'] = {**rows, 'rate_hz': OVERLOAD_RATE, 'p99_target_ms': OVERLOAD_P99_MS,
+                           'met': overload_met}
+    first = min(FIRST_SECONDS, args.seconds)
+    rows = {'relay': measure([script, 'relay', '0', '-1'], args.rate, first,
+                             full_output=False, warmup=0.0),
+            'io_relay_lean': measure(io_runs['io_relay_lean'], args.rate, first,
+                                     full_output=True, warmup=0.0),
+            'dynamics': measure(node_args, args.rate, first, full_output=True, warmup=0.0)}
+    _first_seconds_table(rows, first)
+    results['first_seconds'] = {**rows, 'step_s': PROFILE_STEP}
+    passed = io_met and overload_met
     if args.memory_seconds:
-        row = measure(node_args, args.rate, args.memory_seconds, full_output=args.all_outputs)
-        passed = _memory(row, args.rate, args.memory_seconds)
+        row = measure(every, args.rate, args.memory_seconds, full_output=args.all_outputs)
+        memory_passed = _memory(row, args.rate, args.memory_seconds)
+        passed = passed and memory_passed
         results['memory'] = {'seconds': args.memory_seconds, 'limit_mb': MEMORY_GROWTH_LIMIT,
                              'growth_mb': row['rss_end_mb'] - row['rss_start_mb'],
-                             'passed': passed, 'dynamics': row}
+                             'passed': memory_passed, 'dynamics': row}
     for refused in refusals:
         print(f'\nnot tuned: {refused}')
     args.results.parent.mkdir(parents=True, exist_ok=True)
+    results['passed'] = passed
     args.results.write_text(json.dumps(results, indent=2) + '\n')
     return 0 if passed else 1
 
@@ -468,6 +630,8 @@ if __name__ == '__main__':
                 warmup=float(sys.argv[4]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
         relay(int(sys.argv[2]), int(sys.argv[3]))
+    elif len(sys.argv) > 1 and sys.argv[1] == 'io_relay':
+        io_relay(sys.argv[2])
     elif len(sys.argv) > 1 and sys.argv[1] == 'probe':
         sys.exit('; '.join(_tune(int(sys.argv[2]), int(sys.argv[3]))[1]) or None)
     else:

@@ -32,15 +32,31 @@ def test_node_bench_compares_the_serving_loops_and_writes_its_figures(tmp_path):
     done = subprocess.run([sys.executable, str(BENCH), "--rate", "200", "--seconds", "1",
                            "--memory-seconds", "1", "--priority", "0", "--cpu-latency", "0",
                            "--results", str(results)],
-                          capture_output=True, text=True, timeout=600)
+                          capture_output=True, text=True, timeout=1800)
     figures = json.loads(results.read_text())
     memory = figures["memory"]
-    # The status is the memory check's (PASS: 0, FAIL: 1), whatever the growth of this short
-    # run turned out to be.
-    assert done.returncode == (0 if memory["passed"] else 1), done.stdout + done.stderr
+    # The status is that of the memory check and the ratio targets (met: 0, else 1), whatever
+    # the figures of this short run turned out to be.
+    io = figures["io"]["verdicts"]
+    assert figures["passed"] == (memory["passed"] and figures["overload"]["met"]
+                                 and all(v["met"] for v in io.values()))
+    assert done.returncode == (0 if figures["passed"] else 1), done.stdout + done.stderr
     for line in ("ratio dynamics lean / relay", "ratio dyn. single_thr / relay",
-                 "ratio dynamics events / relay", "target:", "memory: "):
+                 "ratio dynamics events / relay", "target:", "memory: ",
+                 "ratio dynamics lean / its I/O relay", "ratio dynamics events / its I/O relay",
+                 "ratio dyn. single_thr / its I/O relay", "overload: joint states at 5000 Hz",
+                 "target: backlog newest", "first 1 s after the load starts"):
         assert line in done.stdout, (line, done.stdout)
+    assert list(io) == ["dynamics", "dynamics_single_threaded", "dynamics_events"]
+    assert figures["machine"]["cores"] >= 1 and figures["machine"]["cpu"]
+    for server in ("io_relay_lean", "dynamics", "io_relay_single_threaded",
+                   "dynamics_single_threaded", "io_relay_events", "dynamics_events"):
+        _check_row(figures["io"][server], ("io", server, figures["io"][server], done.stdout))
+    # The first second of a new match: its first samples may be lost, so only its profile.
+    for server in ("relay", "io_relay_lean", "dynamics"):
+        assert len(figures["first_seconds"][server]["max_ms_by_step"]) == 4
+    for server in ("dynamics", "dynamics_all"):
+        assert figures["overload"][server]["received"] > 0
     verdict = "PASS" if memory["growth_mb"] < memory["limit_mb"] else "FAIL"
     assert f"(limit 5 MB): {verdict}" in done.stdout
     assert memory["passed"] == (verdict == "PASS")
