@@ -155,3 +155,15 @@ def test_the_demo_node_takes_its_model_from_the_simulators_description():
     values = {ast.literal_eval(k): v for d in ast.walk(_keywords(node)["parameters"])
               if isinstance(d, ast.Dict) for k, v in zip(d.keys, d.values)}
     assert ast.literal_eval(values["robot_description_topic"]) == "/robot_description"
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_every_node_has_a_name_and_a_namespace_so_its_parameters_win_over_the_file(path):
+    """launch_ros writes a ``Node``'s parameter dicts to a file of their own, under the
+    node's full name when it has a name and a namespace, else under ``/**``; rclpy ranks
+    ``/**`` below a node's section that a parameter file has after its ``/**`` (as
+    config/ffm_dynamics.yaml has), so there the launch file's values would be lost
+    (tests/nodes/test_parameter_precedence.py)."""
+    for call in _calls(ast.parse(path.read_text()), "Node"):
+        keywords = _keywords(call)
+        assert {"name", "namespace"} <= set(keywords), ast.literal_eval(keywords["executable"])

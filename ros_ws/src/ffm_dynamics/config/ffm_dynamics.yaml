@@ -44,10 +44,11 @@
 # The coordinated controller (ros2 run ffm_dynamics coordinated_controller): base attitude
 # and EE pose relative to the system CoM, on the dynamics node's outputs; the robot above
 # (only its effort limits are used). The targets, the circle and feed_forward are left to
-# the command line or the launch file (control_demo.launch.py), which a section named for
-# the node here would override: feed_forward (true), base_attitude_target,
-# ee_position_target, ee_orientation_target ([nan]: hold the first tick's), circle_radius
-# [m] (0: none), circle_period [s] (4), circle_start [s] (0).
+# the command line or the launch file (control_demo.launch.py): feed_forward (true),
+# base_attitude_target, ee_position_target, ee_orientation_target ([nan]: hold the first
+# tick's), circle_radius [m] (0: none), circle_period [s] (4), circle_start [s] (0). This
+# section comes after /** and so wins over it, and over `-p name:=value` (which rclpy puts
+# under /**): override a value of it with `-p coordinated_controller:name:=value`.
 coordinated_controller:
   ros__parameters:
     k_base: 100.0             # [N m/rad] base attitude stiffness

@@ -43,12 +43,17 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='simulator publishes /clock, the others follow it '
                                           '(true or false)'),
-        Node(package='ffm_dynamics', executable='sim_node', name='sim_node', output='screen',
+        # A name and a namespace: launch_ros then writes each node's parameter dicts under the
+        # node's full name (else under /**), so that they win over the file's node section.
+        Node(package='ffm_dynamics', executable='sim_node', name='sim_node', namespace='',
+             output='screen',
              parameters=[*params, {'control_mode': 'torque', 'publish_clock': use_sim_time}]),
         Node(package='ffm_dynamics', executable='dynamics_node', name='ffm_dynamics',
-             output='screen', parameters=[*params, {'use_sim_time': use_sim_time}]),
+             namespace='', output='screen',
+             parameters=[*params, {'use_sim_time': use_sim_time}]),
         Node(package='ffm_dynamics', executable='coordinated_controller',
-             name='coordinated_controller', output='screen', parameters=[*params, {
+             name='coordinated_controller', namespace='', output='screen',
+             parameters=[*params, {
                  'use_sim_time': use_sim_time,
                  'circle_radius': number('circle_radius'),
                  'circle_period': number('circle_period'),

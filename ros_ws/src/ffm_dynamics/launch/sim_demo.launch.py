@@ -41,11 +41,13 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='simulator publishes /clock, node follows it '
                                           '(true or false)'),
-        Node(package='ffm_dynamics', executable='sim_node', name='sim_node',
+        # A name and a namespace: launch_ros then writes each node's parameter dicts under the
+        # node's full name (else under /**), so that they win over the file's node section.
+        Node(package='ffm_dynamics', executable='sim_node', name='sim_node', namespace='',
              output='screen', remappings=remappings,
              parameters=[params_file, {'robot': robot, 'publish_clock': use_sim_time}]),
         Node(package='ffm_dynamics', executable='dynamics_node', name='ffm_dynamics',
-             output='screen', remappings=remappings,
+             namespace='', output='screen', remappings=remappings,
              parameters=[params_file, {'robot': robot, 'use_sim_time': use_sim_time,
                                        'robot_description_topic': '/robot_description'}]),
     ])

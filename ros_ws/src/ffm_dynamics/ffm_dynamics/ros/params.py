@@ -10,6 +10,8 @@ description (units in brackets). From the tables come:
   change (:func:`check_changes`, the nodes' on-set-parameters callback) and to a parameter
   file read without a node (:func:`values_from_file`, through rclpy's own
   ``parameter_dict_from_yaml_file``, for ``ffm-analyze``);
+- one WARN per name in the node's own section of a ``--params-file`` that the node does not
+  declare (:func:`unknown_parameters`, from :func:`declare`), with the closest declared name;
 - the parameter tables of README.md and docs/parameters.md (:func:`markdown`;
   :mod:`ffm_dynamics.nodes.param_tables` prints them), which a test compares with those files.
 
@@ -23,7 +25,9 @@ Adding a parameter is one row in the node's table; the node reads it from the di
 """
 
 import array
+import difflib
 import math
+import sys
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -52,8 +56,9 @@ from .spin import EXECUTORS
 __all__ = [
     'DYNAMICS_NODE_PARAMETERS', 'DYNAMICS_PARAMETERS', 'DynamicsParameters', 'LOCK_NONE',
     'Param', 'ParameterError', 'ROBOT_DEFAULT', 'ROBOT_PARAMETERS', 'THRESHOLD_NAMES', 'Type',
-    'UNSET_ARRAY', 'check', 'check_changes', 'declare', 'dynamics_core', 'example_robot_name',
-    'is_unset_array', 'markdown', 'robot_from_values', 'values_from_file',
+    'UNSET_ARRAY', 'Unknown', 'check', 'check_changes', 'declare', 'dynamics_core',
+    'example_robot_name', 'is_unset_array', 'markdown', 'params_files', 'robot_from_values',
+    'unknown_parameters', 'values_from_file',
 ]
 
 Type = Parameter.Type
@@ -137,7 +142,10 @@ def check(spec: Param, value):
 def declare(node, table) -> dict:
     """Declare the rows of ``table`` on ``node``; return their checked values by name.
 
-    Raises :class:`ParameterError` for the first value that is not allowed.
+    Raises :class:`ParameterError` for the first value that is not allowed. Then warns once
+    for each name in the node's own section of a parameter file of the process's command
+    line (``sys.argv``, where ``ros2 run`` and ``ros2 launch`` put ``--params-file``) that
+    the node has not declared: ROS ignores it in silence, and it is most often a typo.
     """
     values = {}
     for spec in table:
@@ -149,7 +157,83 @@ def declare(node, table) -> dict:
             raise ParameterError(spec.name, None, str(exc).removesuffix(f': {spec.name}')) \
                 from None
         values[spec.name] = check(spec, _python(declared.value))
+    names = node.list_parameters([], 0).names  # the table's and rclpy's own (use_sim_time)
+    for unknown in unknown_parameters(params_files(sys.argv), node.get_fully_qualified_name(),
+                                      names):
+        node.get_logger().warning(str(unknown))
     return values
+
+
+@dataclass(frozen=True)
+class Unknown:
+    """A parameter name given in a node's own section of a file that the node does not
+    declare, with the declared name closest to it (None: none is close)."""
+
+    name: str
+    path: str
+    section: str
+    closest: str | None
+
+    def __str__(self) -> str:
+        hint = (f"did you mean '{self.closest}'?" if self.closest
+                else 'no declared parameter is close to it')
+        return (f"unknown parameter '{self.name}' in section {self.section} of {self.path}, "
+                f'ignored: {hint}')
+
+
+def params_files(argv) -> list:
+    """The ``--params-file`` paths among the ROS arguments of ``argv``, in order (those
+    between ``--ros-args`` and ``--`` or the end)."""
+    paths, ros, tokens = [], False, iter(argv)
+    for token in tokens:
+        if token == '--ros-args':
+            ros = True
+        elif token == '--':
+            ros = False
+        elif ros and token == '--params-file':
+            paths.append(next(tokens, None))
+    return [path for path in paths if path is not None]
+
+
+def _names(tree, prefix=''):
+    """The parameter names of a ``ros__parameters`` mapping (nested keys joined by dots)."""
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            yield from _names(value, f'{prefix}{key}.')
+        else:
+            yield f'{prefix}{key}'
+
+
+def unknown_parameters(paths, fully_qualified_name: str, declared) -> list:
+    """The :class:`Unknown` names of the sections of the parameter files ``paths`` named
+    for node ``fully_qualified_name`` (``name``, ``/name`` or ``/ns/name``; not ``/**``,
+    which a file shared by several nodes fills with each one's parameters), each name once.
+
+    ``declared``: every name the node declares; ``qos_overrides.*`` (read by rclpy when a
+    publisher or subscription is made) is not unknown. A file that cannot be read is left
+    to rcl, which has refused it before the node exists.
+    """
+    declared = list(declared)
+    found, seen = [], set(declared)
+    for path in paths:
+        try:
+            with open(path) as stream:
+                sections = yaml.safe_load(stream)
+        except (OSError, yaml.YAMLError):
+            continue
+        if not isinstance(sections, dict):
+            continue
+        for key, section in sections.items():
+            if not isinstance(key, str) or '/' + key.lstrip('/') != fully_qualified_name:
+                continue
+            parameters = section.get('ros__parameters') if isinstance(section, dict) else None
+            for name in _names(parameters if isinstance(parameters, dict) else {}):
+                if name in seen or name.startswith('qos_overrides.'):
+                    continue
+                seen.add(name)
+                closest = difflib.get_close_matches(name, declared, n=1)
+                found.append(Unknown(name, str(path), key, closest[0] if closest else None))
+    return found
 
 
 def _ros_value(value):
