@@ -29,6 +29,9 @@
     tick_rate: 500.0          # [Hz] timer mode only
     executor: lean            # serving loop: lean, single_threaded or events (make bench compares)
     stale_timeout: 0.1        # [s] largest base-state age relative to the joint state
+    # [s] longest wait for the base state of a joint state's stamp when DDS delivers the joint
+    # state first; 0 = pair at once with the base states there are (joint_state mode only)
+    pair_wait: 0.0005
     reduced_dynamics_decimation: 1   # publish ~/reduced_dynamics every N-th tick
     diagnostics_period: 1.0   # [s]
     world_frame: world        # frame of v_c when the base state's frame_id is empty

@@ -4,20 +4,26 @@
 The bag's messages are taken in log-time order (the order a recorder received them, the order
 ``ffm-replay`` sends them) and handed, as CDR bytes, to the node's own driver
 (:class:`~ffm_dynamics.runtime.session.Session`), which pairs, validates, ticks and counts
-exactly as the node does. Each tick's three outputs are written as CDR bytes by the node's own
+exactly as the node does. Log times stand for arrival times: a joint state the session holds
+for the base state of its stamp (``pair_wait``) is served by a base state logged before its
+deadline or at the deadline, and the joint states logged meanwhile wait their turn, as they do
+in the node's subscription while it waits on the base state alone. Each tick's three outputs
+are written as CDR bytes by the node's own
 :class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, stamped with the joint state's stamp and
-logged at the joint state's log time: the bag holds the bytes the node publishes. Undecodable
+logged when the node would serve it (the joint state's log time, or for one held, the log
+time of the base state that served it or its deadline): the bag holds the bytes the node
+publishes. Undecodable
 bytes make the bag unusable (:class:`~ffm_dynamics.bag.bagio.BagError`).
 """
 
 import csv
-from collections import Counter
+from collections import Counter, deque
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ffm_dynamics.runtime.cdr_out import OutputWriter
-from ffm_dynamics.runtime.session import Rejected, Served, Session
+from ffm_dynamics.runtime.session import Pending, Rejected, Served, Session
 
 from .bagio import BagError, add_topic, messages, open_bag, open_writer
 
@@ -51,6 +57,9 @@ class Series:
     """(n,) arrays [rad/s per unit zeta]."""
     rejected: Counter = field(default_factory=Counter)
     """Refused inputs by reason, as the node counts them (its session's counter)."""
+    pairs: Counter = field(default_factory=Counter)
+    """Ticks by the base state they were paired with (``exact``, ``late``, ``other``), as the
+    node counts them (:attr:`~ffm_dynamics.runtime.health.Health.pairs`)."""
 
     def add(self, stamp_ns, tick):
         """Record ``tick``, computed for the joint state stamped ``stamp_ns`` [ns]."""
@@ -112,9 +121,11 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
                        "tick_mode 'joint_state' only (timer mode depends on the wall clock)")
     session = Session(core, robot.joint_names, world_frame=params.world_frame,
                       stale_timeout=params.stale_timeout,
-                      decimation=params.reduced_dynamics_decimation)
+                      decimation=params.reduced_dynamics_decimation,
+                      pair_wait=params.pair_wait)
     outputs = OutputWriter(robot.joint_names, robot.base_frame)
-    series = Series(tuple(robot.joint_names), rejected=session.health.rejected)
+    series = Series(tuple(robot.joint_names), rejected=session.health.rejected,
+                    pairs=session.health.pairs)
     with open_bag(bag) as reader:
         joint = _connection(reader, joint_topic, JOINT_TYPE)
         base = _connection(reader, base_topic, BASE_TYPE)
@@ -123,26 +134,35 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
         try:
             conns = ({name: add_topic(writer, f'{namespace}/{name}', msgtype)
                       for name, msgtype in OUTPUT_TYPES.items()} if writer else {})
-            for conn, log_ns, raw in messages(reader, joint + base):
-                if conn.id not in joint_ids:
-                    outcome = session.base_state(bytes(raw))
-                    if outcome is not None:
-                        _refuse_undecodable(outcome, base_topic, reader)
-                    continue
-                outcome = session.joint_state(bytes(raw))
+
+            def serve(outcome, log_ns):
                 if isinstance(outcome, Rejected):
                     _refuse_undecodable(outcome, joint_topic, reader)
                 if not isinstance(outcome, Served):
-                    continue
+                    return
                 tick, stamp_ns = outcome.tick, outcome.stamp_ns
                 series.add(stamp_ns, tick)
                 if writer is None:
-                    continue
+                    return
                 writer.write(conns['conditioning'], log_ns, outputs.conditioning(tick, stamp_ns))
                 writer.write(conns['self_motion'], log_ns, outputs.self_motion(tick, stamp_ns))
                 if outcome.reduced_dynamics:
                     writer.write(conns['reduced_dynamics'], log_ns, outputs.reduced_dynamics(
                         tick, stamp_ns, outcome.world_frame, outcome.q_base, outcome.v_base))
+
+            arrivals = _Arrivals(session, serve)
+            for conn, log_ns, raw in messages(reader, joint + base):
+                arrivals.settle_until(log_ns)
+                if conn.id in joint_ids:
+                    arrivals.joint_state(bytes(raw), log_ns)
+                    continue
+                outcome = session.base_state(bytes(raw))
+                if isinstance(outcome, Rejected):
+                    _refuse_undecodable(outcome, base_topic, reader)
+                else:
+                    serve(outcome, log_ns)
+                    arrivals.take_queued(log_ns)
+            arrivals.settle_until(None)
         except BaseException:
             if writer is not None:
                 writer.abort()
@@ -150,6 +170,38 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
         if writer is not None:
             writer.close()
     return series
+
+
+class _Arrivals:
+    """Joint states handed to ``session`` at their arrival times [ns, log times], outcomes to
+    ``serve(outcome, log_ns)``; those that arrive while one is pending queue, as in the node's
+    joint subscription while it waits on the base state alone."""
+
+    def __init__(self, session, serve):
+        self.session, self.serve = session, serve
+        self.queued = deque()
+
+    def joint_state(self, raw, log_ns):
+        if self.session.pending is not None:
+            self.queued.append((raw, log_ns))
+            return
+        outcome = self.session.joint_state(raw, log_ns)
+        if not isinstance(outcome, Pending):
+            self.serve(outcome, log_ns)
+
+    def take_queued(self, now_ns):
+        """After a pending joint state was served at ``now_ns``: the queued ones, in order,
+        taken then, until one is pending again."""
+        while self.queued and self.session.pending is None:
+            raw, log_ns = self.queued.popleft()
+            self.joint_state(raw, max(log_ns, now_ns))
+
+    def settle_until(self, now_ns):
+        """Serve the pending joint states whose deadlines come by ``now_ns`` (None: all)."""
+        while (pending := self.session.pending) is not None and (
+                now_ns is None or pending.deadline_ns <= now_ns):
+            self.serve(self.session.settle(pending.deadline_ns), pending.deadline_ns)
+            self.take_queued(pending.deadline_ns)
 
 
 def _format(value):

@@ -71,8 +71,9 @@ def _run(argv):
         raise BagError(f'{args.bag}: no joint state could be ticked (refused: '
                        f'{dict(series.rejected) or "none"})')
     tiers = sorted({row['tier'] for row in series.rows})
+    pairs = ', '.join(f'{series.pairs[kind]} {kind}' for kind in ('exact', 'late', 'other'))
     print(f'{PROG}: {len(series.rows)} ticks, tiers {tiers}, refused '
-          f'{dict(series.rejected) or "none"} -> {out}')
+          f'{dict(series.rejected) or "none"}, pairs {pairs} -> {out}')
     if args.csv:
         write_csv(args.csv, series)
         print(f'{PROG}: {args.csv}')

@@ -22,7 +22,10 @@ and published as the CDR bytes :mod:`ffm_dynamics.runtime.cdr_out` writes from t
 :mod:`ffm_dynamics.ros.markers`) at ``markers_rate`` while subscribed. All numbers are the
 core's (:mod:`ffm_dynamics.core`): the node is DDS glue around
 :class:`ffm_dynamics.runtime.session.Session` (shared with ``ffm-analyze``), which pairs,
-validates, ticks and counts; in the default tick mode the inputs are served by the lean loop of
+validates, ticks and counts; a joint state it holds for the base state of its stamp
+(``pair_wait``) is served once the node has waited on ``base_state`` alone for that base
+state or until the deadline (:meth:`DynamicsNode._await_base`, in the joint state's callback,
+whichever loop serves); in the default tick mode the inputs are served by the lean loop of
 :mod:`ffm_dynamics.ros.spin`. Nothing inside a tick ends the node: a refused input or a failed
 tick is counted in ``/diagnostics`` and logged (at most every ``LOG_THROTTLE`` seconds), and the
 next input is served.
@@ -30,6 +33,7 @@ next input is served.
 
 import gc
 import sys
+import time
 from dataclasses import asdict
 
 import numpy as np
@@ -44,7 +48,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ffm_dynamics.core import DynamicsCore
 from ffm_dynamics.core.tiers import Thresholds
-from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros import lean_wait, stopping
 from ffm_dynamics.ros.diagnostics import diagnostic_array
 from ffm_dynamics.ros.markers import Elbow, build_markers
 from ffm_dynamics.ros.params import (
@@ -63,7 +67,7 @@ from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics.runtime.cli import USAGE_STATUS
 from ffm_dynamics.runtime.health import Health
-from ffm_dynamics.runtime.session import Rejected, Served, Session, Waiting
+from ffm_dynamics.runtime.session import Pending, Rejected, Served, Session, Waiting
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 __all__ = ['DynamicsNode', 'main']
@@ -96,6 +100,7 @@ class DynamicsNode(Node):
         self._values = declare(self, DYNAMICS_NODE_PARAMETERS)
         self.params = DynamicsParameters.from_values(self._values)
         Thresholds.validated(**self.params.thresholds)
+        self._pair_wait = self._usable_pair_wait()
         self.robot = self.core = self.session = self._last_served = None
         self._outputs = None
         self.health = Health(self.get_clock().now().nanoseconds)
@@ -146,7 +151,7 @@ class DynamicsNode(Node):
             core, robot.joint_names, world_frame=self.params.world_frame,
             stale_timeout=self.params.stale_timeout,
             decimation=self.params.reduced_dynamics_decimation,
-            tick_mode=self.params.tick_mode, health=self.health)
+            tick_mode=self.params.tick_mode, health=self.health, pair_wait=self._pair_wait)
         self.health.waiting_for = 'base_state'
         self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
         self._last_served = None
@@ -155,6 +160,16 @@ class DynamicsNode(Node):
             f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
             f'base {robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
             f'{asdict(core.thresholds)}')
+
+    def _usable_pair_wait(self) -> float:
+        """``pair_wait``, or 0 with a warning where the wait on one subscription is not
+        written for the installed rclpy (:func:`ffm_dynamics.ros.lean_wait.unsupported`)."""
+        refused = lean_wait.unsupported()
+        if self.params.pair_wait and refused:
+            self.get_logger().warning(f'{refused}: pair_wait {self.params.pair_wait} s not '
+                                      'applied; joint states pair with the base states there are')
+            return 0.0
+        return self.params.pair_wait
 
     def _on_set_parameters(self, parameters):
         """Check a run-time change exactly as at start-up: each value against its row, then
@@ -187,7 +202,27 @@ class DynamicsNode(Node):
         if self.session is None:
             self.health.received('joint_states')
             return
-        self._handle(self.session.joint_state(raw))
+        outcome = self.session.joint_state(raw, time.monotonic_ns())
+        if isinstance(outcome, Pending):
+            outcome = self._await_base(outcome)
+        self._handle(outcome)
+
+    def _await_base(self, pending: Pending):
+        """Take base states alone until the session serves the pending joint state with the
+        base state of its stamp, or until its deadline (monotonic clock); return the outcome."""
+        session, base = self.session, self.inputs[0]
+        while True:
+            now_ns = time.monotonic_ns()
+            if now_ns >= pending.deadline_ns:
+                return session.settle(now_ns)
+            raw = lean_wait.take_within(base, self.context, pending.deadline_ns - now_ns)
+            if raw is None:
+                continue
+            outcome = session.base_state(raw)
+            if isinstance(outcome, Rejected):
+                self._log_rejected(outcome)
+            elif outcome is not None:
+                return outcome
 
     def _on_timer(self):
         if self.session is not None:

@@ -6,9 +6,11 @@ a subclass overriding ``spin_once`` with ``wait_for_ready_callbacks``) rebuild t
 and wrap every callback in a task on each wake-up. The lean loop of :mod:`ffm_dynamics.ros.spin`
 instead keeps one wait set over the binding the executors themselves build theirs from,
 ``rclpy.impl.implementation_singleton``, and takes fast messages straight from their
-subscriptions' handles. That binding is not public API: its calls here are those of the
-rclpy series :data:`RCLPY_SERIES` (ROS 2 Jazzy), and :func:`unsupported` says when the
-installed rclpy is another one, so that the loop serves with the stock executor instead.
+subscriptions' handles (:func:`take_all`; :func:`take_within` waits on one subscription
+alone, as the dynamics node does for the base state of a joint state's stamp). That binding
+is not public API: its calls here are those of the rclpy series :data:`RCLPY_SERIES` (ROS 2
+Jazzy), and :func:`unsupported` says when the installed rclpy is another one, so that the
+loop serves with the stock executor instead.
 """
 
 import importlib.metadata
@@ -19,7 +21,7 @@ try:
 except ImportError:  # a future rclpy may move it: unsupported() then says so
     _rclpy = None
 
-__all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'unsupported']
+__all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'take_within', 'unsupported']
 
 #: The rclpy release series (major.minor) whose wait-set binding this module was written for.
 RCLPY_SERIES = '7.1'
@@ -125,3 +127,22 @@ def take_all(subscriptions, stop) -> None:
             if taken is not None:
                 sub.callback(taken[0])
                 took = True
+
+
+def take_within(sub, context, timeout_ns: int):
+    """The next message of ``sub`` (what its callback takes), waiting at most ``timeout_ns``
+    [ns] on that subscription alone (no callback runs meanwhile); None when none came.
+
+    From any serving loop's callback: a message taken here is not there for the loop to
+    take, as if its callback had run first."""
+    with context.handle, sub.handle:
+        taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        if taken is None:
+            wait_set = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, context.handle)
+            try:
+                wait_set.add_subscription(sub.handle)
+                wait_set.wait(timeout_ns)
+            finally:
+                wait_set.destroy_when_not_in_use()
+            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+    return None if taken is None else taken[0]

@@ -293,6 +293,10 @@ DYNAMICS_PARAMETERS = (
     Param('stale_timeout', Type.DOUBLE, 0.1, 'largest age of the base state relative to the '
           'joint state (and, in timer mode, of the joint state relative to now) [s]',
           range=(1e-6, 1e3)),
+    Param('pair_wait', Type.DOUBLE, 0.0005, 'longest wait for the base state of a joint '
+          "state's stamp when the newest base state is older than it (DDS may deliver the "
+          'joint state first), after which it pairs with the base states there are '
+          '[s]; 0 = no wait; joint_state tick mode only', range=(0.0, 0.1)),
     Param('reduced_dynamics_decimation', Type.INTEGER, 1,
           'publish ~/reduced_dynamics every N-th tick [ticks]', range=(1, 100000)),
     Param('diagnostics_period', Type.DOUBLE, 1.0, 'period of /diagnostics [s]',
@@ -391,6 +395,7 @@ class DynamicsParameters:
     executor: str
     tick_rate: float
     stale_timeout: float
+    pair_wait: float
     reduced_dynamics_decimation: int
     diagnostics_period: float
     world_frame: str

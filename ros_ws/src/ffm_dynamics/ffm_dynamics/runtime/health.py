@@ -49,6 +49,13 @@ class Health:
         """The input the session waits for before it can tick ('' when none)."""
         self.waited = 0
         """Joint states that came while waiting (not rejections: nothing was wrong)."""
+        self.pairs = Counter()
+        """Ticks by the base state they were paired with: ``exact`` (the one of the joint
+        state's stamp), ``late`` (the joint state waited ``pair_wait`` out, then took an
+        earlier one), ``other`` (another one without waiting: ``pair_wait`` 0, a newer base
+        state already in, timer mode)."""
+        self.pair_waits = 0
+        """Joint states held for the base state of their stamp (``pair_wait``)."""
         #: The real-time tuning in force, set by the node's main: how the process is
         #: scheduled (``thread_priority``) and the CPU latency request (``cpu_dma_latency``).
         self.tuning = {'scheduling': 'normal', 'cpu_dma_latency': 'no request'}
@@ -67,6 +74,10 @@ class Health:
         self._window['ticks'] += 1
         self.last_tier = tick.tier
         self.last_sigma_g = tick.sigma_g
+
+    def paired(self, kind: str):
+        """Count a tick's pairing (a key of :attr:`pairs`)."""
+        self.pairs[kind] += 1
 
     def published(self):
         """Count a tick whose outputs went out."""
@@ -102,6 +113,10 @@ class Health:
             ('rejected_total', str(sum(self.rejected.values()))),
             ('waiting_for', self.waiting_for or 'nothing'),
             ('joint_states_before_base_state', str(self.waited)),
+            ('pairs_exact', str(self.pairs['exact'])),
+            ('pairs_late', str(self.pairs['late'])),
+            ('pairs_other', str(self.pairs['other'])),
+            ('pair_waits', str(self.pair_waits)),
             *self.tuning.items(),
             *self.notes.items(),
         ]

@@ -18,7 +18,9 @@ Rules, in the order applied to a joint state:
 4. the base state it pairs with is the latest received whose stamp is not after its own
    (the latest received if all are after it): a node running late, with newer base states
    already taken, still pairs it as one keeping up would, and a replayed bag gives the
-   pairs of its log order;
+   pairs of its log order (a joint state that finds the newest base state older than
+   itself may first be held for the one of its stamp: ``pair_wait`` of
+   :class:`~ffm_dynamics.runtime.session.Session`);
 5. a base state more than ``stale_timeout`` [s] from it, either way, is stale
    (``stale_base_state``);
 6. the core steps, validating the state (NaN, Inf: ``InvalidStateError``).
@@ -64,6 +66,8 @@ class InputPairing:
         self.last_joint_stamp_ns = None
         self.tick_base = None
         """``(q_base, v_base)`` of the base state the last tick was computed with."""
+        self.tick_base_stamp_ns = None
+        """The stamp [ns] of the base state the last tick was computed with."""
         self.tick_positions = None
         """(n,) the arm joint positions of the last tick, in the robot's joint order."""
 
@@ -112,4 +116,10 @@ class InputPairing:
         if abs(age_ns) > self._stale_timeout_ns:
             raise InputError('stale_base_state', f'base_state is {age_ns * 1e-9:+.3f} s from '
                              f'the joint state (stale_timeout {self.stale_timeout} s)')
+        self.tick_base_stamp_ns = base_stamp_ns
         return q_base, v_base
+
+    def behind(self, stamp_ns) -> bool:
+        """Whether the newest base state is older than a joint state stamped ``stamp_ns``
+        [ns]: the one of its stamp may still be on its way (False before any base state)."""
+        return bool(self.bases) and self.bases[-1][0] < stamp_ns

@@ -6,10 +6,22 @@ CDR bytes its raw subscriptions take, the offline analyser (:mod:`ffm_dynamics.b
 those of a bag's messages, either may hand it decoded :mod:`ffm_dynamics.runtime.inputs`
 instead. For each input it returns what to do: :class:`Served` (a core ``Tick`` to write the
 outputs from), :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state
-before the first valid base state: nothing is wrong, nothing to publish) or None (nothing to
-report). It owns the rule of :mod:`ffm_dynamics.runtime.pairing`, the rejection counters and
-rates of :class:`~ffm_dynamics.runtime.health.Health`, the world frame of the outputs and the
+before the first valid base state: nothing is wrong, nothing to publish), :class:`Pending` (a
+joint state held for the base state of its stamp, see below) or None (nothing to report).
+It owns the rule of :mod:`ffm_dynamics.runtime.pairing`, the rejection counters and rates of
+:class:`~ffm_dynamics.runtime.health.Health`, the world frame of the outputs and the
 decimation of ``reduced_dynamics``.
+
+Pairs by stamp: DDS may deliver a joint state before the base state of its stamp. With
+``pair_wait`` > 0, a joint state that finds the newest base state older than itself is held
+(:class:`Pending`) until a base state as new as it arrives (:meth:`Session.base_state` then
+returns its :class:`Served`) or ``pair_wait`` has passed since it arrived (:meth:`Session.settle`
+then ticks it with the base states there are, as without the wait). Arrival times are the
+caller's: the node's monotonic clock when it takes a message, a bag's log times for
+``ffm-analyze``. While a joint state is pending the caller gives the session base states only
+(the node waits on its base subscription alone; later joint states stay queued), and calls
+:meth:`Session.settle` before each input and when the deadline passes. Timer mode never holds
+a joint state: its timer ticks with the base states there are.
 
 Rejection reasons: those of :class:`~ffm_dynamics.runtime.inputs.InputError` and of the pairing,
 ``base_state_<reason>`` and ``joint_state_<reason>`` for a state the core refuses
@@ -29,7 +41,7 @@ from .health import Health
 from .inputs import BaseStateInput, InputError, JointStateInput
 from .pairing import InputPairing
 
-__all__ = ['Rejected', 'Served', 'Session', 'TICK_MODES', 'Waiting']
+__all__ = ['Pending', 'Rejected', 'Served', 'Session', 'TICK_MODES', 'Waiting']
 
 #: ``joint_state``: a tick per joint state; ``timer``: a tick per :meth:`Session.on_timer`.
 TICK_MODES = ('joint_state', 'timer')
@@ -70,7 +82,18 @@ class Waiting:
     """True for the first such joint state of the session (the node logs it once)."""
 
 
-Outcome = Served | Rejected | Waiting | None
+@dataclass(frozen=True, slots=True)
+class Pending:
+    """A joint state held for the base state of its stamp: ticked when that base state comes
+    (:meth:`Session.base_state`) or at the deadline (:meth:`Session.settle`)."""
+
+    stamp_ns: int
+    """The joint state's ``header.stamp`` [ns]."""
+    deadline_ns: int
+    """Its arrival time plus ``pair_wait`` [ns, the clock of the arrival times given]."""
+
+
+Outcome = Served | Rejected | Waiting | Pending | None
 
 
 class Session:
@@ -87,7 +110,7 @@ class Session:
 
     def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
                  decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0,
-                 health: Health | None = None):
+                 health: Health | None = None, pair_wait: float = 0.0):
         if tick_mode not in TICK_MODES:
             raise ValueError(f'tick_mode {tick_mode!r} is not one of {TICK_MODES}')
         self.pairing = InputPairing(core, joint_names, stale_timeout)
@@ -99,16 +122,25 @@ class Session:
         self.tick_mode = tick_mode
         self._decimation_count = 0
         self._held = None
+        self._pair_wait_ns = round(pair_wait * 1e9)
+        self._pending = None
+        """``(JointStateInput, Pending)`` of the joint state held, or None."""
+
+    @property
+    def pending(self) -> Pending | None:
+        """The joint state held for the base state of its stamp, or None."""
+        return None if self._pending is None else self._pending[1]
 
     def _reject(self, reason: str, detail: str) -> Rejected:
         self.health.reject(reason, detail)
         return Rejected(reason, detail)
 
-    def base_state(self, message: bytes | BaseStateInput) -> Rejected | None:
+    def base_state(self, message: bytes | BaseStateInput) -> Outcome:
         """Take a base state (``nav_msgs/Odometry`` CDR bytes, or decoded).
 
         Returns None when it is in force, or a :class:`Rejected`: refused (the previous one
-        stays in force), or kept but reported (``stamp_backwards``: a new timeline).
+        stays in force), or kept but reported (``stamp_backwards``: a new timeline). When it
+        is as new as the :attr:`pending` joint state, returns that one's outcome instead.
         """
         self.health.received('base_state')
         try:
@@ -124,14 +156,34 @@ class Session:
             self.world_frame = base.frame_id
         if notice is not None:
             return self._reject(notice.reason, str(notice))
+        if self._pending is not None and not self.pairing.behind(self._pending[1].stamp_ns):
+            return self._release()
         return None
 
-    def joint_state(self, message: bytes | JointStateInput) -> Outcome:
-        """Take a joint state (``sensor_msgs/JointState`` CDR bytes, or decoded).
+    def settle(self, now_ns: int) -> Outcome:
+        """The outcome of the :attr:`pending` joint state once its deadline has come at
+        ``now_ns`` [ns, the clock of the arrival times]: ticked with the base states there
+        are. None when nothing is pending or its deadline is still ahead."""
+        if self._pending is None or now_ns < self._pending[1].deadline_ns:
+            return None
+        return self._release(late=True)
 
-        In ``joint_state`` tick mode, tick on it; in ``timer`` mode, hold it for the next
-        :meth:`on_timer` (returns None, or :class:`Rejected` if it does not decode).
+    def _release(self, late: bool = False) -> Outcome:
+        joints, self._pending = self._pending[0], None
+        return self._tick(joints, late)
+
+    def joint_state(self, message: bytes | JointStateInput, now_ns: int = 0) -> Outcome:
+        """Take a joint state (``sensor_msgs/JointState`` CDR bytes, or decoded) arriving at
+        ``now_ns`` [ns, the caller's clock of arrival times].
+
+        In ``joint_state`` tick mode, tick on it, or hold it (:class:`Pending`) when the
+        newest base state is older than it and ``pair_wait`` > 0; in ``timer`` mode, hold it
+        for the next :meth:`on_timer` (returns None, or :class:`Rejected` if it does not
+        decode). Raises ``RuntimeError`` while another joint state is pending: the caller
+        gives base states only until it is settled.
         """
+        if self._pending is not None:
+            raise RuntimeError('a joint state is pending: give base states or settle() it')
         self.health.received('joint_states')
         try:
             joints = message if isinstance(message, JointStateInput) else joint_state_from_cdr(
@@ -141,6 +193,11 @@ class Session:
         if self.tick_mode == 'timer':
             self._held = joints
             return None
+        if self._pair_wait_ns and self.pairing.behind(joints.stamp_ns):
+            pending = Pending(joints.stamp_ns, now_ns + self._pair_wait_ns)
+            self._pending = (joints, pending)
+            self.health.pair_waits += 1
+            return pending
         return self._tick(joints)
 
     def on_timer(self, now_ns: int) -> Outcome:
@@ -155,7 +212,7 @@ class Session:
                                 f'latest joint_states is {age_ns * 1e-9:.3f} s old')
         return self._tick(joints)
 
-    def _tick(self, joints: JointStateInput) -> Outcome:
+    def _tick(self, joints: JointStateInput, late: bool = False) -> Outcome:
         try:
             tick = self.pairing.tick(joints)
         except InputError as exc:
@@ -168,6 +225,8 @@ class Session:
         except Exception as exc:  # noqa: BLE001 - nothing in a tick may end the session
             return self._reject('numerical_failure', f'{type(exc).__name__}: {exc}')
         self.health.ticked(tick)
+        exact = self.pairing.tick_base_stamp_ns == joints.stamp_ns
+        self.health.paired('exact' if exact else 'late' if late else 'other')
         self._decimation_count += 1
         due = self._decimation_count >= self.decimation
         if due:
