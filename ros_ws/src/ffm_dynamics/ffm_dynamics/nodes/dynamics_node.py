@@ -23,7 +23,10 @@ used and published as the CDR bytes :mod:`ffm_dynamics.runtime.cdr_out` writes f
 core's (:mod:`ffm_dynamics.core`): the node is DDS glue around
 :class:`ffm_dynamics.runtime.session.Session` (shared with ``ffm-analyze``), which pairs,
 validates, ticks and counts; in the default tick mode the inputs are served by the lean loop of
-:mod:`ffm_dynamics.ros.spin`. Joint states that queued up while a tick ran (inputs faster than
+:mod:`ffm_dynamics.ros.spin`. A joint state the session holds for the base state of its stamp
+(``pair_wait``) is served once the node has waited on ``base_state`` alone for that base
+state or until the deadline (:meth:`DynamicsNode._await_base`, in the joint state's callback,
+whichever loop serves). Joint states that queued up while a tick ran (inputs faster than
 the node ticks) are shed for the newest, counted in ``/diagnostics`` and warned of at most
 every ``OVERLOAD_LOG_PERIOD`` seconds (``backlog: all`` ticks each instead). Nothing inside a
 tick ends the node: a refused input or a failed tick is counted in ``/diagnostics`` and logged
@@ -66,7 +69,7 @@ from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics.runtime.cli import USAGE_STATUS
 from ffm_dynamics.runtime.health import Health
-from ffm_dynamics.runtime.session import Rejected, Served, Session, Waiting
+from ffm_dynamics.runtime.session import Pending, Rejected, Served, Session, Waiting
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 __all__ = ['DynamicsNode', 'main']
@@ -101,6 +104,7 @@ class DynamicsNode(Node):
         self._values = declare(self, DYNAMICS_NODE_PARAMETERS)
         self.params = DynamicsParameters.from_values(self._values)
         Thresholds.validated(**self.params.thresholds)
+        self._pair_wait = self._usable_pair_wait()
         self.robot = self.core = self.session = self._last_served = None
         self._outputs = None
         self._newest_only = self._sheds_backlog()
@@ -163,7 +167,7 @@ class DynamicsNode(Node):
             core, robot.joint_names, world_frame=self.params.world_frame,
             stale_timeout=self.params.stale_timeout,
             decimation=self.params.reduced_dynamics_decimation,
-            tick_mode=self.params.tick_mode, health=self.health)
+            tick_mode=self.params.tick_mode, health=self.health, pair_wait=self._pair_wait)
         self.health.waiting_for = 'base_state'
         self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
         self._last_served = None
@@ -172,6 +176,16 @@ class DynamicsNode(Node):
             f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
             f'base {robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
             f'{asdict(core.thresholds)}')
+
+    def _usable_pair_wait(self) -> float:
+        """``pair_wait``, or 0 with a warning where the wait on one subscription is not
+        written for the installed rclpy (:func:`ffm_dynamics.ros.lean_wait.unsupported`)."""
+        refused = lean_wait.unsupported()
+        if self.params.pair_wait and refused:
+            self.get_logger().warning(f'{refused}: pair_wait {self.params.pair_wait} s not '
+                                      'applied; joint states pair with the base states there are')
+            return 0.0
+        return self.params.pair_wait
 
     def _on_set_parameters(self, parameters):
         """Check a run-time change exactly as at start-up: each value against its row, then
@@ -204,25 +218,47 @@ class DynamicsNode(Node):
         if self.session is None:
             self.health.received('joint_states')
             return
+        now_ns = time.monotonic_ns()
         queued = lean_wait.take_waiting(self.inputs[1]) if self._newest_only else None
         if queued:
-            self._serve_newest(raw, queued)
+            outcome = self._newest(raw, queued, now_ns)
         else:
-            self._handle(self.session.joint_state(raw))
+            outcome = self.session.joint_state(raw, now_ns)
+        if isinstance(outcome, Pending):
+            outcome = self._await_base(outcome)
+        self._handle(outcome)
 
-    def _serve_newest(self, raw: bytes, queued: list):
+    def _newest(self, raw: bytes, queued: list, now_ns: int):
         """Overloaded (``backlog: newest``): joint states ``queued`` behind ``raw`` (CDR,
         oldest first). The base states that came with them are taken first, so that the
-        newest pairs as it would have on time; it is ticked, the others shed (counted)."""
+        newest pairs as it would have on time; it is taken, the others shed (counted)."""
         for base in lean_wait.take_waiting(self.inputs[0]):
             self._on_base_state(base)
-        self._handle(self.session.newest_joint_state((raw, *queued)))
+        outcome = self.session.newest_joint_state((raw, *queued), now_ns)
         now = time.monotonic()
         if now - self._overload_logged >= OVERLOAD_LOG_PERIOD:
             self._overload_logged = now
             self.get_logger().warning(
                 f'overloaded: joint states come faster than the node ticks; ticking the newest, '
                 f'{self.health.shed_total} shed so far (backlog: all ticks each)')
+        return outcome
+
+    def _await_base(self, pending: Pending):
+        """Take base states alone until the session serves the pending joint state with the
+        base state of its stamp, or until its deadline (monotonic clock); return the outcome."""
+        session, base = self.session, self.inputs[0]
+        while True:
+            now_ns = time.monotonic_ns()
+            if now_ns >= pending.deadline_ns:
+                return session.settle(now_ns)
+            raw = lean_wait.take_within(base, self.context, pending.deadline_ns - now_ns)
+            if raw is None:
+                continue
+            outcome = session.base_state(raw)
+            if isinstance(outcome, Rejected):
+                self._log_rejected(outcome)
+            elif outcome is not None:
+                return outcome
 
     def _on_timer(self):
         if self.session is not None:
