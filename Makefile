@@ -9,7 +9,7 @@ VENV_STAMP := .venv/.ffm-installed
 BUILD_STAMP := ros_ws/install/.ffm-built
 WS_SOURCES := $(shell find ros_ws/src -name package.xml -o -name CMakeLists.txt \
 	-o -name '*.msg' -o -name setup.py -o -name setup.cfg -o -name '*.launch.py' \
-	-o -name '*.cpp' 2>/dev/null) \
+	-o -name '*.cpp' -o -name '*.hpp' 2>/dev/null) \
 	$(wildcard config/*.yaml)
 ENV := source ./env.sh &&
 PYTEST_ARGS ?=
@@ -18,15 +18,17 @@ DEMO_OUTPUT ?= demo_output
 DEMO_PARAMS ?=
 DEMO_CONTROL_ARGS ?=
 
-.PHONY: help setup build test demo demo-control bench clean
+.PHONY: help setup build test test-compat demo demo-control bench clean
 
 help:
 	@echo "make demo   simulator + dynamics node, live view, plots in demo_output/"
 	@echo "make demo-control  simulator (torque mode) + dynamics node + coordinated controller:"
 	@echo "                   EE circle with PD alone, then with feed-forward; plots in demo_output/"
 	@echo "make test   the whole test suite"
+	@echo "make test-compat  the ROS-free tests on Pinocchio 3.4, NumPy 1.26, SciPy 1.11"
+	@echo "                  (Ubuntu 24.04's), in .venv-compat/ (tools/check_compat.sh)"
 	@echo "make bench  core and node benchmarks (ratios against a floor measured in the same run)"
-	@echo "make clean  remove .venv and the colcon build"
+	@echo "make clean  remove .venv, .venv-compat and the colcon build"
 
 setup: $(VENV_STAMP)
 
@@ -46,6 +48,10 @@ $(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES) tools/check_toolchain.sh
 test: $(BUILD_STAMP)
 	$(ENV) python -m pytest tests $(PYTEST_ARGS)
 
+# Its own environment and build, from nothing; needs neither .venv nor the colcon workspace.
+test-compat:
+	bash tools/check_compat.sh $(PYTEST_ARGS)
+
 demo: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
 		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
@@ -64,4 +70,4 @@ bench: $(BUILD_STAMP)
 		exit $$(( core || pipeline )); }
 
 clean:
-	rm -rf .venv ros_ws/build ros_ws/install ros_ws/log
+	rm -rf .venv .venv-compat ros_ws/build ros_ws/install ros_ws/log

@@ -26,8 +26,8 @@
 #include <pinocchio/algorithm/crba.hpp>
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
-#include <pinocchio/multibody/data.hpp>
-#include <pinocchio/multibody/model.hpp>
+
+#include "pinocchio_compat.hpp"
 
 #include <algorithm>
 #include <cmath>
