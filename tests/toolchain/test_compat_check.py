@@ -54,7 +54,7 @@ def test_script_pins_ubuntu_24_04_and_the_oldest_pinocchio_3_release_that_instal
 
 
 def test_readme_states_the_range_from_the_compat_pins_to_requirements():
-    readme = (REPO / 'README.md').read_text()
+    readme = ' '.join((REPO / 'README.md').read_text().split())  # as read, across line ends
     for name, floor, ceiling in (
             ('Pinocchio', _script_value('pin_version'), _required('pin')),
             ('NumPy', _script_value('numpy_version'), _required('numpy')),
