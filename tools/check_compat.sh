@@ -33,9 +33,8 @@ python_stack=(
 )
 # The tests that import no rclpy and no message package (the others need the ROS workspace).
 ros_free_tests=(
-  tests/core tests/control/test_law.py tests/session/test_health.py
-  tests/session/test_pairing.py tests/sim/test_commands.py tests/sim/test_conventions.py
-  tests/sim/test_momentum.py tests/sim/test_trajectory.py
+  tests/core tests/control tests/sim tests/runtime/test_health.py tests/runtime/test_pairing.py
+  tests/runtime/test_pair_wait.py
 )
 
 fail() {
