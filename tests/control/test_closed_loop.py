@@ -10,6 +10,7 @@ here from the dynamics node's messages and from Pinocchio, not taken from the co
 """
 
 import math
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -36,6 +37,7 @@ PERIOD = 1.0 / PUBLISH_RATE  # [s] the hold of each command
 GAINS = {'k_base': 100.0, 'd_base': 100.0, 'k_position': 400.0, 'd_position': 60.0,
          'k_orientation': 10.0, 'd_orientation': 2.0, 'd_zeta': 1.0}
 START_TIMEOUT = 90.0  # [s] three processes importing Pinocchio and MuJoCo on a loaded machine
+DRAIN_QUIET = 0.5  # [s] with no message left to take, the record is complete
 COM_VELOCITY = [0.02, -0.01, 0.005]  # [m/s] a drifting CoM, so a straight line is a line
 _CONFIG = yaml.safe_load(CONFIG.read_text())['/**']['ros__parameters']
 ROBOT = load_robot(_CONFIG['robot'], base_mass=_CONFIG['base_mass'], base_com=_CONFIG['base_com'],
@@ -108,13 +110,34 @@ class Run:
             self.listener.spin_until(done, START_TIMEOUT + 20.0 * self.seconds,
                                      'the simulator to reach its duration')
             assert self.sim.wait(10.0) == 0, self.sim.output
-            # The last answers in flight.
-            self.listener.spin_until(lambda: True, 1.0, 'nothing')
+            for process in (self.controller, self.dynamics):
+                process.stop()
+            self._drain()
         finally:
             for process in (self.controller, self.dynamics, self.sim):
                 process.stop()
             self.listener.close()
         return self
+
+    def _drain(self):
+        """Take every message still queued here once no process publishes any more.
+
+        The loop runs as fast as the three processes answer each other; this one process reads
+        all eight topics in Python and, on a slow machine, falls seconds of simulated time
+        behind (the reader keeps all, reliable: they are queued, not lost). With the publishers
+        stopped, every message left is in this process's queues, so a spin that finds none in
+        ``DRAIN_QUIET`` means the record is complete; only a hang reaches the timeout.
+        """
+        def total():
+            return sum(len(m) for m in self.listener.messages.values())
+        deadline = time.monotonic() + START_TIMEOUT
+        while True:
+            before = total()
+            self.listener.executor.spin_once(timeout_sec=DRAIN_QUIET)
+            if total() == before:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'still taking messages {START_TIMEOUT} s after the run')
 
     def topic(self, name):
         return self.listener.messages[name]

@@ -27,11 +27,14 @@ class Listener:
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.messages = defaultdict(list)
-        self.receipt_times = defaultdict(list)
+        self.source_times = defaultdict(list)
 
     def subscribe(self, topic: str, msg_type, qos=RELIABLE_DEEP):
-        def store(msg, topic=topic):
-            self.receipt_times[topic].append(time.monotonic_ns())
+        """Keep every message of ``topic`` and the wall-clock time its publisher wrote it
+        (``source_times``: DDS's source timestamp [ns since the epoch], the publisher's own
+        clock, so it holds however late the message is taken here)."""
+        def store(msg, info, topic=topic):
+            self.source_times[topic].append(info["source_timestamp"])
             self.messages[topic].append(msg)
         self.node.create_subscription(msg_type, topic, store, qos)
 
@@ -62,7 +65,7 @@ class Listener:
 
     def clear(self):
         self.messages.clear()
-        self.receipt_times.clear()
+        self.source_times.clear()
 
     def close(self):
         self.executor.shutdown()
