@@ -100,15 +100,18 @@ class Run:
                 **dict(sim))))
         self.seconds = seconds
 
-    def run(self, during=None):
-        """Until the simulator's ``duration``; ``during(self)`` is called while spinning."""
+    def run(self, during=None, until=None):
+        """Until the simulator's ``duration``, or until ``until(self)`` holds (the simulator
+        is then stopped); ``during(self)`` is called while spinning."""
         def done():
             if during is not None:
                 during(self)
-            return self.sim.popen.poll() is not None
+            return self.sim.popen.poll() is not None or (until is not None and until(self))
         try:
             self.listener.spin_until(done, START_TIMEOUT + 20.0 * self.seconds,
                                      'the simulator to reach its duration')
+            if self.sim.popen.poll() is None:
+                assert self.sim.stop() == 0, self.sim.output
             assert self.sim.wait(10.0) == 0, self.sim.output
             for process in (self.controller, self.dynamics):
                 process.stop()
@@ -356,29 +359,54 @@ def test_feed_forward_tracks_the_circle_at_least_three_times_better_than_pd(trac
     assert rms[True] <= rms[False] / 3.0
 
 
-FAR_SECONDS = 10.0
 BACK_AT = 5.0  # [s] the target comes back
+RECOVERY = 5.0  # [s] of simulated time with the home target before the run ends
+# [s] simulated, the simulator's duration: only a cap. The run ends RECOVERY after the
+# controller took the home target, which this process sees late on a slow machine.
+FAR_CAP = 60.0
 
 
 @pytest.fixture(scope='module')
 def out_of_reach():
+    """Toward a target out of reach, then back home.
+
+    The target is sent back once this process heard BACK_AT s of the controller's states; on a
+    slow machine it hears them late (it reads every topic of a loop that runs as fast as it
+    goes), so the time the controller took it, ``back_at``, is read from the record: the
+    first state whose position error jumped by the targets' difference (the EE moves ~1 mm
+    in a tick). The run ends RECOVERY s of simulated time after that, whatever the machine.
+    """
     outward = P_HOME / np.linalg.norm(P_HOME)
-    sent = []
+    jump = 0.6 * outward  # the error's step when the target moves from far back to home
+    watch = {'sent': False, 'seen': 1, 'back_ns': None}
 
     def bring_back(run):
         msgs = run.topic('coordinated_controller/state')
-        if sent or not msgs or (_ns(msgs[-1]) - _ns(msgs[0])) * 1e-9 < BACK_AT:
+        if not watch['sent']:
+            if msgs and (_ns(msgs[-1]) - _ns(msgs[0])) * 1e-9 >= BACK_AT:
+                target = PoseStamped()
+                p, o = target.pose.position, target.pose.orientation
+                p.x, p.y, p.z = P_HOME.tolist()
+                o.x, o.y, o.z, o.w = _quaternion(R_HOME)
+                run.target_pub.publish(target)
+                watch['sent'] = True
             return
-        target = PoseStamped()
-        p, o = target.pose.position, target.pose.orientation
-        p.x, p.y, p.z = P_HOME.tolist()
-        o.x, o.y, o.z, o.w = _quaternion(R_HOME)
-        run.target_pub.publish(target)
-        sent.append((_ns(msgs[-1]) - _ns(msgs[0])) * 1e-9)
+        while watch['back_ns'] is None and watch['seen'] < len(msgs):
+            k = watch['seen']
+            step = np.subtract(msgs[k].position_error, msgs[k - 1].position_error)
+            if np.linalg.norm(step - jump) < 0.1 * np.linalg.norm(jump):
+                watch['back_ns'] = _ns(msgs[k])
+            watch['seen'] += 1
 
-    run = Run(FAR_SECONDS, controller=dict(
-        ee_position_target=(P_HOME + 0.6 * outward).tolist())).run(bring_back)
-    run.back_at = sent[0]
+    def recovered(run):
+        msgs = run.topic('coordinated_controller/state')
+        return (watch['back_ns'] is not None
+                and (_ns(msgs[-1]) - watch['back_ns']) * 1e-9 >= RECOVERY)
+
+    run = Run(FAR_CAP, controller=dict(
+        ee_position_target=(P_HOME + 0.6 * outward).tolist())).run(bring_back, recovered)
+    assert watch['back_ns'] is not None, 'the controller never took the home target'
+    run.back_at = (watch['back_ns'] - _ns(run.topic('coordinated_controller/state')[0])) * 1e-9
     return run
 
 

@@ -27,6 +27,9 @@ PROBE_JOINTS = tuple(f"panda_joint{i}" for i in range(1, 8))
 PROBE_Q = np.array([0, 0, 0, 0, 0, 0, 1, 0, 0, 0, -1.5, 0, 1.5, 0.8], dtype=float)
 PROBE_V = np.zeros(13)
 PROBE_NS = 1_000_000_000
+# [s] start-up and discovery: only catches a hang (the node is up in ~5 s on a loaded two-core
+# machine, 2.6x that on a slower one).
+START_TIMEOUT = 60.0
 
 
 def dynamics_node_command(*ros_args):
@@ -58,16 +61,16 @@ class NodeDriver:
         self.joint_pub = self.listener.publisher(joint_topic, JointState, RELIABLE)
         self.base_pub = self.listener.publisher(base_topic, Odometry, RELIABLE)
         try:
-            self.listener.wait_for_subscribers(self.joint_pub, timeout=30.0)
-            self.listener.wait_for_subscribers(self.base_pub, timeout=30.0)
+            self.listener.wait_for_subscribers(self.joint_pub, timeout=START_TIMEOUT)
+            self.listener.wait_for_subscribers(self.base_pub, timeout=START_TIMEOUT)
             for topic in self.topics.values():
-                self.listener.wait_for_publishers(topic, timeout=30.0)
+                self.listener.wait_for_publishers(topic, timeout=START_TIMEOUT)
             self._handshake()
         except TimeoutError:
             self.close()
             raise
 
-    def _handshake(self, timeout=30.0):
+    def _handshake(self, timeout=START_TIMEOUT):
         """Send the probe state until the node answered it on all three outputs.
 
         Discovery is complete on the node's side only once a message gets through: the first

@@ -31,7 +31,7 @@ from helpers.robot_io import joint_state, odometry
 
 FAILING_LAPACK = Path(__file__).resolve().parents[1] / "helpers" / "failing_lapack.py"
 MS = 1_000_000
-TIMEOUT = 30.0  # [s] discovery and start-up on a busy two-core machine
+TIMEOUT = 60.0  # [s] discovery and start-up: only a hang (~5 s on a loaded two-core machine)
 
 
 def _values(status):

@@ -11,7 +11,6 @@ executors its ``executor`` parameter names.
 
 import importlib.metadata
 import threading
-import time
 
 import pytest
 import rclpy
@@ -95,25 +94,30 @@ def test_every_fast_message_is_served_in_order(served, peer):
 
 
 def test_the_executor_runs_for_the_timer_not_for_each_message_or_period(served, peer):
-    """Over a second of messages, the executor pass comes for the 4 Hz timer (the full pass
-    of FULL_SERVICE_PERIOD, 0.5 s, is then never due): a few, where one per message or per
-    SERVICE_PERIOD would make about a hundred."""
+    """While messages flow, the executor pass comes for the 4 Hz timer (the full pass of
+    FULL_SERVICE_PERIOD, 0.5 s, is then never due): two per timer call, where one per message
+    or per SERVICE_PERIOD would make dozens.
+
+    The window is counted, not timed: four timer calls (a second at least, never less: a timer
+    does not run early) and 50 messages, however long a loaded machine takes for them.
+    """
     _, got = served
     tick = peer.publisher('tick', Int64, RELIABLE_ALL)
     peer.wait_for_subscribers(tick)
-    start = time.monotonic()
-    passes_before, timer_before = got['passes'], got['timer']
+    passes_before, timer_before, ticks_before = got['passes'], got['timer'], len(got['tick'])
 
-    def a_second_of_messages():
+    def flowing():
         tick.publish(Int64(data=0))
-        return time.monotonic() - start >= 1.0
-    peer.spin_until(a_second_of_messages, 20.0, 'a second')
-    peer.spin_until(lambda: len(got['tick']) >= 20, 20.0, 'the messages')
+        return got['timer'] - timer_before >= 4 and len(got['tick']) - ticks_before >= 50
+    peer.spin_until(flowing, 60.0, 'four timer calls and 50 messages')
+    # Passes first: a timer call counted after them can only loosen the bound.
+    passes = got['passes'] - passes_before
     timer_calls = got['timer'] - timer_before
-    assert 2 <= timer_calls <= 6  # 4 Hz for a second, give or take a late call either side
+    messages = len(got['tick']) - ticks_before
+    print(f'{passes} executor passes for {timer_calls} timer calls and {messages} messages')
     # A timer call takes two passes: rclpy's executor resumes the iteration of its previous
     # wait first, finds nothing there and returns. The slack is for a pass begun before.
-    assert got['passes'] - passes_before <= 2 * timer_calls + 2
+    assert passes <= 2 * timer_calls + 2
 
 
 def test_a_message_on_a_subscription_that_does_not_wake_the_loop_is_still_taken(served, peer):
