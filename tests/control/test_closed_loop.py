@@ -4,9 +4,14 @@ coordinated controller.
 
 The simulator runs as fast as possible in lockstep: after publishing a state it waits for the
 two commands computed from it, so every state is answered by the command the law gives for it
-(a zero-order hold of ``PERIOD``), whatever the load on the machine. Each scenario runs once
-(a module fixture) and its tests read the record. Errors, energies and momenta are computed
-here from the dynamics node's messages and from Pinocchio, not taken from the controller.
+(a zero-order hold of ``PERIOD``), whatever the load on the machine. The commands reach the
+simulator through this process, which records and forwards them unchanged: so the loop runs
+at the pace this process reads it and the record is complete as the run goes. (Reading eight
+topics in Python, it fell seconds of simulated time behind a loop that did not wait for it,
+on a loaded machine: a target sent at 5 s then went out after the run's end.) Each scenario
+runs once (a module fixture) and its tests read the record. Errors, energies and momenta are
+computed here from the dynamics node's messages and from Pinocchio, not taken from the
+controller.
 """
 
 import math
@@ -28,7 +33,7 @@ from ffm_dynamics.core import Tier, load_robot  # noqa: E402
 from ffm_dynamics.sim import HOME_CONFIGURATIONS  # noqa: E402
 from ffm_dynamics.stamps import stamp_to_ns  # noqa: E402
 from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics  # noqa: E402
-from helpers.listener import Listener  # noqa: E402
+from helpers.listener import RELIABLE_DEEP, Listener  # noqa: E402
 from helpers.node_driver import CONFIG  # noqa: E402
 from helpers.processes import Process, python_module  # noqa: E402
 
@@ -37,6 +42,7 @@ PERIOD = 1.0 / PUBLISH_RATE  # [s] the hold of each command
 GAINS = {'k_base': 100.0, 'd_base': 100.0, 'k_position': 400.0, 'd_position': 60.0,
          'k_orientation': 10.0, 'd_orientation': 2.0, 'd_zeta': 1.0}
 START_TIMEOUT = 90.0  # [s] three processes importing Pinocchio and MuJoCo on a loaded machine
+RELAYED = 'relayed'  # the namespace of the controller's commands, forwarded by this process
 DRAIN_QUIET = 0.5  # [s] with no message left to take, the record is complete
 COM_VELOCITY = [0.02, -0.01, 0.005]  # [m/s] a drifting CoM, so a straight line is a line
 _CONFIG = yaml.safe_load(CONFIG.read_text())['/**']['ros__parameters']
@@ -80,16 +86,19 @@ class Run:
         for topic, kind in (('ffm_dynamics/reduced_dynamics', ReducedDynamics),
                             ('ffm_dynamics/conditioning', Conditioning),
                             ('coordinated_controller/state', ControllerState),
-                            ('joint_commands', JointState), ('base_command', WrenchStamped),
                             ('joint_states', JointState), ('base_state', Odometry),
                             ('/diagnostics', DiagnosticArray)):
             self.listener.subscribe(topic, kind)
+        for topic, kind in (('joint_commands', JointState), ('base_command', WrenchStamped)):
+            self._relay(topic, kind)
         self.target_pub = self.listener.publisher('coordinated_controller/ee_target',
                                                   PoseStamped)
         self.dynamics = Process(python_module('ffm_dynamics.node', '--ros-args',
                                               '--params-file', CONFIG))
         self.controller = Process(python_module(
-            'ffm_dynamics.controller_node', '--ros-args', *_p(**GAINS, **dict(controller))))
+            'ffm_dynamics.controller_node', '--ros-args', *_p(**GAINS, **dict(controller)),
+            *(arg for topic in ('joint_commands', 'base_command')
+              for arg in ('-r', f'{topic}:={RELAYED}/{topic}'))))
         # The simulator last, once this listener hears the other two: it sees every tick.
         for topic in ('ffm_dynamics/reduced_dynamics', 'coordinated_controller/state'):
             self.listener.wait_for_publishers(topic, timeout=START_TIMEOUT)
@@ -100,19 +109,28 @@ class Run:
                 **dict(sim))))
         self.seconds = seconds
 
-    def run(self, during=None, until=None):
-        """Until the simulator's ``duration``, or until ``until(self)`` holds (the simulator
-        is then stopped); ``during(self)`` is called while spinning."""
+    def _relay(self, topic, kind):
+        """Record the controller's ``RELAYED/topic`` and publish each message on ``topic``, the
+        simulator's, unchanged."""
+        publisher = self.listener.publisher(topic, kind)
+
+        def forward(msg):
+            self.listener.messages[topic].append(msg)
+            publisher.publish(msg)
+        self.listener.node.create_subscription(kind, f'{RELAYED}/{topic}', forward,
+                                               RELIABLE_DEEP)
+
+    def run(self, during=None):
+        """Until the simulator's ``duration``; ``during(self)`` is called while spinning."""
         def done():
             if during is not None:
                 during(self)
-            return self.sim.popen.poll() is not None or (until is not None and until(self))
+            return self.sim.popen.poll() is not None
         try:
             self.listener.spin_until(done, START_TIMEOUT + 20.0 * self.seconds,
                                      'the simulator to reach its duration')
-            if self.sim.popen.poll() is None:
-                assert self.sim.stop() == 0, self.sim.output
             assert self.sim.wait(10.0) == 0, self.sim.output
+            # The answers to the last state, which the simulator does not wait for.
             for process in (self.controller, self.dynamics):
                 process.stop()
             self._drain()
@@ -123,14 +141,10 @@ class Run:
         return self
 
     def _drain(self):
-        """Take every message still queued here once no process publishes any more.
-
-        The loop runs as fast as the three processes answer each other; this one process reads
-        all eight topics in Python and, on a slow machine, falls seconds of simulated time
-        behind (the reader keeps all, reliable: they are queued, not lost). With the publishers
-        stopped, every message left is in this process's queues, so a spin that finds none in
-        ``DRAIN_QUIET`` means the record is complete; only a hang reaches the timeout.
-        """
+        """Take every message still queued here once no process publishes any more: a spin
+        that finds none in ``DRAIN_QUIET`` means the record is complete (all publishers
+        stopped, all they sent is in this process's queues); only a hang reaches the
+        timeout."""
         def total():
             return sum(len(m) for m in self.listener.messages.values())
         deadline = time.monotonic() + START_TIMEOUT
@@ -228,7 +242,7 @@ def _consistent(run, msgs):
 
     The simulator publishes the base state first, but across two topics DDS may deliver the
     joint state first, and the dynamics node then pairs it with the previous base state
-    (seen on up to 8 ticks in 2100 on this loaded machine): such a tick mixes two states 5 ms
+    (up to 111 ticks in 1920 with a busy process on every core): such a tick mixes two states 5 ms
     apart, which says nothing of the loop's physics, so the tests that read ticks leave it
     out.
     """
@@ -301,7 +315,7 @@ def test_energy_does_not_increase_beyond_the_hold_bound(regulation):
     joint_commands, base_commands = (_by_stamp(regulation, 'joint_commands'),
                                      _by_stamp(regulation, 'base_command'))
     states = _by_stamp(regulation, 'coordinated_controller/state')
-    energies, rises, bounds, previous = [], [], [], None
+    energies, rises, bounds, rise_stamps, previous = [], [], [], [], None
     for msg in msgs:
         stamp = _ns(msg)
         if any(stamp not in d for d in (joints, bases, joint_commands, base_commands, states)):
@@ -315,6 +329,7 @@ def test_energy_does_not_increase_beyond_the_hold_bound(regulation):
         # Steps only: across a tick left out the hold changed in between.
         if previous is not None and stamp - previous[0] == round(PERIOD * 1e9):
             rises.append(energy - previous[1])
+            rise_stamps.append(stamp)
             bounds.append(PERIOD * max(np.linalg.norm(v), previous[2])
                           * np.linalg.norm(u - previous[3]))
         energies.append(energy)
@@ -324,7 +339,10 @@ def test_energy_does_not_increase_beyond_the_hold_bound(regulation):
     print(f'energy {energies[0]:.4g} J -> {energies[-1]:.3g} J over {len(energies)} ticks; '
           f'largest rise {rises.max():.3g} J; closest to its bound: {rises[worst]:.3g} J of '
           f'{bounds[worst]:.3g} J')
-    assert len(rises) > 0.9 * REGULATION_SECONDS * PUBLISH_RATE
+    # Checked throughout the run: most of the 200 steps of each of its first 10 s. Left out
+    # are the two steps beside each tick paired with the previous base state (_consistent).
+    per_second = np.bincount(((np.array(rise_stamps) - _ns(msgs[0])) // 10**9).astype(int))
+    assert len(per_second) >= 10 and per_second[:10].min() > 0.5 * PUBLISH_RATE, per_second
     assert energies[-1] < 1e-3 * energies[0]  # it does fall: the bound is not vacuous
     assert np.all(rises <= bounds + 1e-12 * energies[0])  # 1e-12: round-off of E itself
 
@@ -359,54 +377,29 @@ def test_feed_forward_tracks_the_circle_at_least_three_times_better_than_pd(trac
     assert rms[True] <= rms[False] / 3.0
 
 
+FAR_SECONDS = 10.0
 BACK_AT = 5.0  # [s] the target comes back
-RECOVERY = 5.0  # [s] of simulated time with the home target before the run ends
-# [s] simulated, the simulator's duration: only a cap. The run ends RECOVERY after the
-# controller took the home target, which this process sees late on a slow machine.
-FAR_CAP = 60.0
 
 
 @pytest.fixture(scope='module')
 def out_of_reach():
-    """Toward a target out of reach, then back home.
-
-    The target is sent back once this process heard BACK_AT s of the controller's states; on a
-    slow machine it hears them late (it reads every topic of a loop that runs as fast as it
-    goes), so the time the controller took it, ``back_at``, is read from the record: the
-    first state whose position error jumped by the targets' difference (the EE moves ~1 mm
-    in a tick). The run ends RECOVERY s of simulated time after that, whatever the machine.
-    """
     outward = P_HOME / np.linalg.norm(P_HOME)
-    jump = 0.6 * outward  # the error's step when the target moves from far back to home
-    watch = {'sent': False, 'seen': 1, 'back_ns': None}
+    sent = []
 
     def bring_back(run):
         msgs = run.topic('coordinated_controller/state')
-        if not watch['sent']:
-            if msgs and (_ns(msgs[-1]) - _ns(msgs[0])) * 1e-9 >= BACK_AT:
-                target = PoseStamped()
-                p, o = target.pose.position, target.pose.orientation
-                p.x, p.y, p.z = P_HOME.tolist()
-                o.x, o.y, o.z, o.w = _quaternion(R_HOME)
-                run.target_pub.publish(target)
-                watch['sent'] = True
+        if sent or not msgs or (_ns(msgs[-1]) - _ns(msgs[0])) * 1e-9 < BACK_AT:
             return
-        while watch['back_ns'] is None and watch['seen'] < len(msgs):
-            k = watch['seen']
-            step = np.subtract(msgs[k].position_error, msgs[k - 1].position_error)
-            if np.linalg.norm(step - jump) < 0.1 * np.linalg.norm(jump):
-                watch['back_ns'] = _ns(msgs[k])
-            watch['seen'] += 1
+        target = PoseStamped()
+        p, o = target.pose.position, target.pose.orientation
+        p.x, p.y, p.z = P_HOME.tolist()
+        o.x, o.y, o.z, o.w = _quaternion(R_HOME)
+        run.target_pub.publish(target)
+        sent.append((_ns(msgs[-1]) - _ns(msgs[0])) * 1e-9)
 
-    def recovered(run):
-        msgs = run.topic('coordinated_controller/state')
-        return (watch['back_ns'] is not None
-                and (_ns(msgs[-1]) - watch['back_ns']) * 1e-9 >= RECOVERY)
-
-    run = Run(FAR_CAP, controller=dict(
-        ee_position_target=(P_HOME + 0.6 * outward).tolist())).run(bring_back, recovered)
-    assert watch['back_ns'] is not None, 'the controller never took the home target'
-    run.back_at = (watch['back_ns'] - _ns(run.topic('coordinated_controller/state')[0])) * 1e-9
+    run = Run(FAR_SECONDS, controller=dict(
+        ee_position_target=(P_HOME + 0.6 * outward).tolist())).run(bring_back)
+    run.back_at = sent[0]
     return run
 
 

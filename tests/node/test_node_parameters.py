@@ -79,9 +79,11 @@ def test_thresholds_change_at_run_time_validated_as_at_start_up():
 
 
 def test_timer_mode_ticks_at_its_rate_on_the_latest_joint_state():
-    # In timer mode the joint state's age counts: the probe is stamped now.
+    # In timer mode the joint state's age counts: the probe is stamped now, before the node
+    # starts, so its age at the node is the node's start-up (~5 s on a loaded two-core machine,
+    # more on a slower one): 600 s, which only a hung start-up exceeds.
     driver = NodeDriver("-p", "tick_mode:=timer", "-p", "tick_rate:=50.0",
-                        "-p", "stale_timeout:=5.0", probe_ns=time.time_ns())
+                        "-p", "stale_timeout:=600.0", probe_ns=time.time_ns())
     try:
         ns = time.time_ns()
         driver.base(odometry(PROBE_Q, PROBE_V, ns))
