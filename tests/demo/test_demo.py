@@ -30,10 +30,13 @@ def params_file(tmp_path):
 
 def test_make_demo_shows_all_three_tiers_writes_plots_and_exits_cleanly(tmp_path, params_file):
     out = tmp_path / "plots"
-    # 9 s: start-up of both nodes (about 3 s here) plus the first approach to the
-    # singularity, which reaches the frozen tier 1.5 s into the simulated pass.
+    # The demo watches for a wall-clock time: its start-up (3 s on a quiet machine, several
+    # times that with a busy process on each core and builds beside it) plus the first
+    # approach to the singularity, which reaches the frozen tier 1.5 s into the simulated pass
+    # (real time, later if the machine cannot keep up). 30 s: room for a machine 2.6x slower,
+    # loaded.
     done = subprocess.run(
-        ["make", "--no-print-directory", "demo", "DEMO_SECONDS=9", f"DEMO_OUTPUT={out}",
+        ["make", "--no-print-directory", "demo", "DEMO_SECONDS=30", f"DEMO_OUTPUT={out}",
          f"DEMO_PARAMS={params_file}"], cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert done.returncode == 0, done.stdout + done.stderr
     assert "tiers seen: EXACT, DAMPED, FROZEN" in done.stdout, done.stdout
