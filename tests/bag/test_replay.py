@@ -77,9 +77,11 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
         probes = driver.probe_answers()
         try:
             for name in OUTPUTS:
-                # The probes' answers all came in during the replayer's 2 s settle.
+                # The probes' answers all came in during the replayer's 2 s settle. The wait
+                # is for every answer; its timeout only catches a hang: this process reads the
+                # 3 x 1251 outputs in Python, which took over 40 s on two cores shared by builds.
                 driver.listener.spin_until(
-                    lambda n=name: len(driver.outputs(n)) >= joints + probes, 40.0,
+                    lambda n=name: len(driver.outputs(n)) >= joints + probes, 180.0,
                     f"{joints} replayed outputs on {driver.topics[name]}")
         except TimeoutError as exc:
             got = {stamp_ns(m) for m in driver.outputs("conditioning")}
@@ -120,7 +122,8 @@ def test_replay_filters_topics_keeps_the_rate_and_loops():
                       rate, "--loop", "--wait-for-subscribers", "1", "--settle", "0"])
     try:
         # A reliable subscription matched before the first message: every one arrives.
-        messages = listener.wait_for("/base_state", 1251 + 50, timeout=60.0)
+        # The timeout only catches a hang (the replayer's start-up and the pass, 1 s asked).
+        messages = listener.wait_for("/base_state", 1251 + 50, timeout=180.0)
         published = listener.source_times["/base_state"][:1251]
         stamps = [stamp_ns(m) for m in messages]
     finally:
