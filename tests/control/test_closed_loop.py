@@ -81,13 +81,16 @@ def _quaternion(rotation):
 class Run:
     """One closed-loop run: the three processes, a listener, the record."""
 
-    def __init__(self, seconds, controller=(), sim=()):
+    def __init__(self, seconds, controller=(), sim=(), states=False):
+        """``states``: record the simulator's own states too (two more topics to read)."""
         self.listener = Listener('closed_loop_test')
-        for topic, kind in (('ffm_dynamics/reduced_dynamics', ReducedDynamics),
-                            ('ffm_dynamics/conditioning', Conditioning),
-                            ('coordinated_controller/state', ControllerState),
-                            ('joint_states', JointState), ('base_state', Odometry),
-                            ('/diagnostics', DiagnosticArray)):
+        topics = [('ffm_dynamics/reduced_dynamics', ReducedDynamics),
+                  ('ffm_dynamics/conditioning', Conditioning),
+                  ('coordinated_controller/state', ControllerState),
+                  ('/diagnostics', DiagnosticArray)]
+        if states:
+            topics += [('joint_states', JointState), ('base_state', Odometry)]
+        for topic, kind in topics:
             self.listener.subscribe(topic, kind)
         for topic, kind in (('joint_commands', JointState), ('base_command', WrenchStamped)):
             self._relay(topic, kind)
@@ -203,7 +206,7 @@ REGULATION_SECONDS = 10.5
 
 @pytest.fixture(scope='module')
 def regulation():
-    return Run(REGULATION_SECONDS, controller=dict(
+    return Run(REGULATION_SECONDS, states=True, controller=dict(
         feed_forward=False, ee_position_target=P_TARGET.tolist(),
         ee_orientation_target=_quaternion(R_EE_TARGET),
         base_attitude_target=_quaternion(R_BASE_TARGET))).run()
