@@ -50,7 +50,7 @@ def test_ctrl_c_stops_the_demo_and_its_nodes(tmp_path, params_file):
     demo = Process(["python", "-m", "ffm_dynamics.demo", "--seconds", "120", "--output",
                     str(tmp_path / "plots"), "--params-file", str(params_file)])
     try:
-        deadline = time.monotonic() + 60
+        deadline = time.monotonic() + 120  # only a hang: start-up of both nodes, loaded
         while "sigma_G" not in demo.output:
             assert time.monotonic() < deadline, demo.output
             assert demo.popen.poll() is None, demo.output

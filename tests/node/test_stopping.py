@@ -173,7 +173,8 @@ def _start_under_load(name, load, tmp_path, helpers):
 
 
 def _wait_for_output(process, text):
-    deadline = time.monotonic() + 60.0
+    # Only a hang: three processes start in tens of seconds on two cores shared with builds.
+    deadline = time.monotonic() + 120.0
     while text not in process.output:
         assert time.monotonic() < deadline and process.popen.poll() is None, process.output
         time.sleep(0.1)
@@ -191,7 +192,7 @@ def test_a_repeated_stop_signal_under_load_ends_each_program_with_status_0(
         time.sleep(REPEAT_GAP)
         os.kill(process.popen.pid, signals[1])
         begin = time.monotonic()
-        code = process.wait(timeout=20.0)
+        code = process.wait(timeout=60.0)  # only a hang: the time taken is printed
         print(f"{name} ended {time.monotonic() - begin:.2f} s after the second signal")
     finally:
         process.stop()
