@@ -24,8 +24,8 @@ NODE_NS = "/ffm_dynamics"
 
 def run_tool(name: str, *args, timeout: float = 240.0) -> subprocess.CompletedProcess:
     """Run a console script to its end; its output captured as text. The timeout only
-    catches a hang: analysing the fixture with plots took 56 s beside builds and busy
-    processes on two cores (it is below pytest's 300 s per test)."""
+    catches a hang: analysing the fixture with plots takes about a minute on two cores shared
+    with builds and busy processes (it stays below pytest's 300 s per test)."""
     return subprocess.run([console_script(name), *map(str, args)], capture_output=True, text=True,
                           timeout=timeout, stdin=subprocess.DEVNULL)
 

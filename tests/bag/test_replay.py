@@ -79,7 +79,7 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
             for name in OUTPUTS:
                 # The probes' answers all came in during the replayer's 2 s settle. The wait
                 # is for every answer; its timeout only catches a hang: this process reads the
-                # 3 x 1251 outputs in Python, which took over 40 s on two cores shared by builds.
+                # 3 x 1251 outputs in Python, a minute's work on two cores shared with builds.
                 driver.listener.spin_until(
                     lambda n=name: len(driver.outputs(n)) >= joints + probes, 180.0,
                     f"{joints} replayed outputs on {driver.topics[name]}")

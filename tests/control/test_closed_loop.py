@@ -6,12 +6,12 @@ The simulator runs as fast as possible in lockstep: after publishing a state it 
 two commands computed from it, so every state is answered by the command the law gives for it
 (a zero-order hold of ``PERIOD``), whatever the load on the machine. The commands reach the
 simulator through this process, which records and forwards them unchanged: so the loop runs
-at the pace this process reads it and the record is complete as the run goes. (Reading eight
-topics in Python, it fell seconds of simulated time behind a loop that did not wait for it,
-on a loaded machine: a target sent at 5 s then went out after the run's end.) Each scenario
-runs once (a module fixture) and its tests read the record. Errors, energies and momenta are
-computed here from the dynamics node's messages and from Pinocchio, not taken from the
-controller.
+at the pace this process reads it and the record is complete as the run goes (a loop that
+did not wait for this process, which reads eight topics in Python, would run seconds of
+simulated time ahead of it on a loaded machine, and a target sent "at 5 s" would go out
+late). Each scenario runs once (a module fixture) and its tests read the record. Errors,
+energies and momenta are computed here from the dynamics node's messages and from Pinocchio,
+not taken from the controller.
 """
 
 import math

@@ -84,7 +84,7 @@ def test_a_bad_argument_gets_one_line_and_status_2(case, unknown_robot_params, t
     name, what, args, expected = _cases(unknown_robot_params)[case]
     done = subprocess.run([*_command(name), *map(str, args)], cwd=tmp_path,
                           stdin=subprocess.DEVNULL, capture_output=True, text=True,
-                          timeout=240)  # only a hang: a demo's children fail after start-up
+                          timeout=240)  # only a hang: a demo's children fail after their start-up
     # The error on stderr; the demo's live view may have started on stdout.
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert done.returncode == 2, done.stdout + done.stderr
