@@ -23,8 +23,8 @@ import pytest
 import yaml
 
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
-# A run takes as long as this process needs to read it (the loop waits for it): 20 to 40 s on
-# a quiet two-core machine, four minutes beside builds and busy processes. The timeout of each
+# A run takes as long as this process needs to read it (the loop waits for it): well under a
+# minute on a quiet two-core machine, four beside builds and busy processes. The timeout of each
 # test, which includes its module fixture's run, only catches a hang.
 pytestmark = pytest.mark.timeout(600)
 
