@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_node.py"
 SERVERS = {"normal": ["relay", "dynamics", "dynamics_single_threaded", "dynamics_events"],
            "tuned": ["relay", "dynamics"]}
@@ -27,6 +29,9 @@ def _check_row(row, what):
     assert row["rss_start_mb"] > 10.0 and row["rss_end_mb"] > 10.0, what
 
 
+# Six servers started and measured one after another: three minutes beside builds and busy
+# processes. The timeout, as the bench's own below, only catches a hang.
+@pytest.mark.timeout(600)
 def test_node_bench_compares_the_serving_loops_and_writes_its_figures(tmp_path):
     results = tmp_path / "node.json"
     done = subprocess.run([sys.executable, str(BENCH), "--rate", "200", "--seconds", "1",
