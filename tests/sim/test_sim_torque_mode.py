@@ -17,6 +17,9 @@ from helpers.processes import Process, python_module  # noqa: E402
 
 START_TIMEOUT = 60.0  # [s] imports and model compilation on a loaded machine
 JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
+# [s] (simulated, here real, time) a command is held: this process resends it each spin, but
+# on a loaded machine it may not run for a few hundred ms, and a status read then would warn.
+COMMAND_TIMEOUT = 1.0
 
 
 def _status(listener):
@@ -40,7 +43,7 @@ def test_torque_mode_holds_commands_times_them_out_and_refuses_a_base_force():
     quat = [0.0, 0.0, float(np.sin(0.1)), float(np.cos(0.1))]
     sim = Process(python_module('ffm_dynamics.sim_node', '--ros-args', '-p',
                                 'control_mode:=torque', '-p', f'base_orientation:={quat}',
-                                '-p', 'command_timeout:=0.2'))
+                                '-p', f'command_timeout:={COMMAND_TIMEOUT}'))
     listener = Listener('sim_torque_test')
     try:
         listener.subscribe('joint_states', JointState)
@@ -70,11 +73,16 @@ def test_torque_mode_holds_commands_times_them_out_and_refuses_a_base_force():
         torque.wrench.torque.z = 0.1
         listener.clear()
 
+        seen = {'checked': 0, 'applied': None}
+
         def efforts_seen():
-            for msg in listener.messages['joint_states']:
-                if msg.effort[6] == 0.5:
-                    return msg
-            return None
+            # Only the states not checked yet: 500 a second come in.
+            states = listener.messages['joint_states']
+            for msg in states[seen['checked']:]:
+                if seen['applied'] is None and msg.effort[6] == 0.5:
+                    seen['applied'] = msg
+            seen['checked'] = len(states)
+            return seen['applied']
 
         deadline_spin = 20.0
         def send_until_in_force():
@@ -88,8 +96,7 @@ def test_torque_mode_holds_commands_times_them_out_and_refuses_a_base_force():
                             'the commanded efforts applied and the status OK')
         applied = efforts_seen()
         np.testing.assert_array_equal(applied.effort, [0, -2.0, 0, 0, 0, 0, 0.5])
-        # Commands stop: within the timeout (0.2 s of simulated, here real, time) they fall to
-        # zero and the status warns.
+        # Commands stop: within the timeout they fall to zero and the status warns.
         listener.clear()
         listener.spin_until(lambda: any(not any(m.effort) for m in listener.messages[
             'joint_states']), 5.0, 'the efforts back to zero')
