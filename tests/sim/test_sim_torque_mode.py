@@ -98,8 +98,15 @@ def test_torque_mode_holds_commands_times_them_out_and_refuses_a_base_force():
         np.testing.assert_array_equal(applied.effort, [0, -2.0, 0, 0, 0, 0, 0.5])
         # Commands stop: within the timeout they fall to zero and the status warns.
         listener.clear()
-        listener.spin_until(lambda: any(not any(m.effort) for m in listener.messages[
-            'joint_states']), 5.0, 'the efforts back to zero')
+        zeroed = {'checked': 0, 'seen': False}
+
+        def efforts_zero():
+            states = listener.messages['joint_states']
+            zeroed['seen'] |= any(not any(m.effort) for m in states[zeroed['checked']:])
+            zeroed['checked'] = len(states)
+            return zeroed['seen']
+        # The wait only catches a hang: the efforts fall after COMMAND_TIMEOUT of real time.
+        listener.spin_until(efforts_zero, 30.0, 'the efforts back to zero')
         level, message, values = _wait_status(
             listener,
             lambda level, m, v: level == DiagnosticStatus.WARN and int(v['timeouts']) >= 1,
