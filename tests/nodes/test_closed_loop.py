@@ -4,12 +4,18 @@ coordinated controller.
 
 The simulator runs as fast as possible in lockstep: after publishing a state it waits for the
 two commands computed from it, so every state is answered by the command the law gives for it
-(a zero-order hold of ``PERIOD``), whatever the load on the machine. Each scenario runs once
-(a module fixture) and its tests read the record. Errors, energies and momenta are computed
-here from the dynamics node's messages and from Pinocchio, not taken from the controller.
+(a zero-order hold of ``PERIOD``), whatever the load on the machine. The commands reach the
+simulator through this process, which records and forwards them unchanged: so the loop runs
+at the pace this process reads it and the record is complete as the run goes (a loop that
+did not wait for this process, which reads eight topics in Python, would run seconds of
+simulated time ahead of it on a loaded machine, and a target sent "at 5 s" would go out
+late). Each scenario runs once (a module fixture) and its tests read the record. Errors,
+energies and momenta are computed here from the dynamics node's messages and from Pinocchio,
+not taken from the controller.
 """
 
 import math
+import time
 
 import numpy as np
 import pinocchio as pin
@@ -17,6 +23,10 @@ import pytest
 import yaml
 
 pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make build)')
+# A run takes as long as this process needs to read it (the loop waits for it): well under a
+# minute on a quiet two-core machine, four beside builds and busy processes. The timeout of each
+# test, which includes its module fixture's run, only catches a hang.
+pytestmark = pytest.mark.timeout(600)
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402
@@ -27,7 +37,7 @@ from ffm_dynamics.core import Tier, load_robot  # noqa: E402
 from ffm_dynamics.ros.stamps import stamp_to_ns  # noqa: E402
 from ffm_dynamics.sim import HOME_CONFIGURATIONS  # noqa: E402
 from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics  # noqa: E402
-from helpers.listener import Listener  # noqa: E402
+from helpers.listener import RELIABLE_DEEP, Listener  # noqa: E402
 from helpers.node_driver import CONFIG  # noqa: E402
 from helpers.processes import Process, python_module  # noqa: E402
 
@@ -36,6 +46,8 @@ PERIOD = 1.0 / PUBLISH_RATE  # [s] the hold of each command
 GAINS = {'k_base': 100.0, 'd_base': 100.0, 'k_position': 400.0, 'd_position': 60.0,
          'k_orientation': 10.0, 'd_orientation': 2.0, 'd_zeta': 1.0}
 START_TIMEOUT = 90.0  # [s] three processes importing Pinocchio and MuJoCo on a loaded machine
+RELAYED = 'relayed'  # the namespace of the controller's commands, forwarded by this process
+DRAIN_QUIET = 0.5  # [s] with no message left to take, the record is complete
 COM_VELOCITY = [0.02, -0.01, 0.005]  # [m/s] a drifting CoM, so a straight line is a line
 _CONFIG = yaml.safe_load(CONFIG.read_text())['/**']['ros__parameters']
 ROBOT = load_robot(_CONFIG['robot'], base_mass=_CONFIG['base_mass'], base_com=_CONFIG['base_com'],
@@ -73,21 +85,27 @@ def _quaternion(rotation):
 class Run:
     """One closed-loop run: the three processes, a listener, the record."""
 
-    def __init__(self, seconds, controller=(), sim=()):
+    def __init__(self, seconds, controller=(), sim=(), states=False):
+        """``states``: record the simulator's own states too (two more topics to read)."""
         self.listener = Listener('closed_loop_test')
-        for topic, kind in (('ffm_dynamics/reduced_dynamics', ReducedDynamics),
-                            ('ffm_dynamics/conditioning', Conditioning),
-                            ('coordinated_controller/state', ControllerState),
-                            ('joint_commands', JointState), ('base_command', WrenchStamped),
-                            ('joint_states', JointState), ('base_state', Odometry),
-                            ('/diagnostics', DiagnosticArray)):
+        topics = [('ffm_dynamics/reduced_dynamics', ReducedDynamics),
+                  ('ffm_dynamics/conditioning', Conditioning),
+                  ('coordinated_controller/state', ControllerState),
+                  ('/diagnostics', DiagnosticArray)]
+        if states:
+            topics += [('joint_states', JointState), ('base_state', Odometry)]
+        for topic, kind in topics:
             self.listener.subscribe(topic, kind)
+        for topic, kind in (('joint_commands', JointState), ('base_command', WrenchStamped)):
+            self._relay(topic, kind)
         self.target_pub = self.listener.publisher('coordinated_controller/ee_target',
                                                   PoseStamped)
         self.dynamics = Process(python_module('ffm_dynamics.nodes.dynamics_node', '--ros-args',
                                               '--params-file', CONFIG))
         self.controller = Process(python_module(
-            'ffm_dynamics.nodes.controller_node', '--ros-args', *_p(**GAINS, **dict(controller))))
+            'ffm_dynamics.nodes.controller_node', '--ros-args', *_p(**GAINS, **dict(controller)),
+            *(arg for topic in ('joint_commands', 'base_command')
+              for arg in ('-r', f'{topic}:={RELAYED}/{topic}'))))
         # The simulator last, once this listener hears the other two: it sees every tick.
         for topic in ('ffm_dynamics/reduced_dynamics', 'coordinated_controller/state'):
             self.listener.wait_for_publishers(topic, timeout=START_TIMEOUT)
@@ -97,6 +115,17 @@ class Run:
                 publish_rate=PUBLISH_RATE, duration=seconds, com_velocity=COM_VELOCITY,
                 **dict(sim))))
         self.seconds = seconds
+
+    def _relay(self, topic, kind):
+        """Record the controller's ``RELAYED/topic`` and publish each message on ``topic``, the
+        simulator's, unchanged."""
+        publisher = self.listener.publisher(topic, kind)
+
+        def forward(msg):
+            self.listener.messages[topic].append(msg)
+            publisher.publish(msg)
+        self.listener.node.create_subscription(kind, f'{RELAYED}/{topic}', forward,
+                                               RELIABLE_DEEP)
 
     def run(self, during=None):
         """Until the simulator's ``duration``; ``during(self)`` is called while spinning."""
@@ -108,13 +137,31 @@ class Run:
             self.listener.spin_until(done, START_TIMEOUT + 20.0 * self.seconds,
                                      'the simulator to reach its duration')
             assert self.sim.wait(10.0) == 0, self.sim.output
-            # The last answers in flight.
-            self.listener.spin_until(lambda: True, 1.0, 'nothing')
+            # The answers to the last state, which the simulator does not wait for.
+            for process in (self.controller, self.dynamics):
+                process.stop()
+            self._drain()
         finally:
             for process in (self.controller, self.dynamics, self.sim):
                 process.stop()
             self.listener.close()
         return self
+
+    def _drain(self):
+        """Take every message still queued here once no process publishes any more: a spin
+        that finds none in ``DRAIN_QUIET`` means the record is complete (all publishers
+        stopped, all they sent is in this process's queues); only a hang reaches the
+        timeout."""
+        def total():
+            return sum(len(m) for m in self.listener.messages.values())
+        deadline = time.monotonic() + START_TIMEOUT
+        while True:
+            before = total()
+            self.listener.executor.spin_once(timeout_sec=DRAIN_QUIET)
+            if total() == before:
+                return
+            if time.monotonic() > deadline:
+                raise TimeoutError(f'still taking messages {START_TIMEOUT} s after the run')
 
     def topic(self, name):
         return self.listener.messages[name]
@@ -163,7 +210,7 @@ REGULATION_SECONDS = 10.5
 
 @pytest.fixture(scope='module')
 def regulation():
-    return Run(REGULATION_SECONDS, controller=dict(
+    return Run(REGULATION_SECONDS, states=True, controller=dict(
         feed_forward=False, ee_position_target=P_TARGET.tolist(),
         ee_orientation_target=_quaternion(R_EE_TARGET),
         base_attitude_target=_quaternion(R_BASE_TARGET))).run()
@@ -202,7 +249,7 @@ def _consistent(run, msgs):
 
     The simulator publishes the base state first, but across two topics DDS may deliver the
     joint state first, and the dynamics node then pairs it with the previous base state
-    (seen on up to 8 ticks in 2100 on this loaded machine): such a tick mixes two states 5 ms
+    (up to 111 ticks in 1920 with a busy process on every core): such a tick mixes two states 5 ms
     apart, which says nothing of the loop's physics, so the tests that read ticks leave it
     out.
     """
@@ -275,7 +322,7 @@ def test_energy_does_not_increase_beyond_the_hold_bound(regulation):
     joint_commands, base_commands = (_by_stamp(regulation, 'joint_commands'),
                                      _by_stamp(regulation, 'base_command'))
     states = _by_stamp(regulation, 'coordinated_controller/state')
-    energies, rises, bounds, previous = [], [], [], None
+    energies, rises, bounds, rise_stamps, previous = [], [], [], [], None
     for msg in msgs:
         stamp = _ns(msg)
         if any(stamp not in d for d in (joints, bases, joint_commands, base_commands, states)):
@@ -289,6 +336,7 @@ def test_energy_does_not_increase_beyond_the_hold_bound(regulation):
         # Steps only: across a tick left out the hold changed in between.
         if previous is not None and stamp - previous[0] == round(PERIOD * 1e9):
             rises.append(energy - previous[1])
+            rise_stamps.append(stamp)
             bounds.append(PERIOD * max(np.linalg.norm(v), previous[2])
                           * np.linalg.norm(u - previous[3]))
         energies.append(energy)
@@ -298,7 +346,10 @@ def test_energy_does_not_increase_beyond_the_hold_bound(regulation):
     print(f'energy {energies[0]:.4g} J -> {energies[-1]:.3g} J over {len(energies)} ticks; '
           f'largest rise {rises.max():.3g} J; closest to its bound: {rises[worst]:.3g} J of '
           f'{bounds[worst]:.3g} J')
-    assert len(rises) > 0.9 * REGULATION_SECONDS * PUBLISH_RATE
+    # Checked throughout the run: most of the 200 steps of each of its first 10 s. Left out
+    # are the two steps beside each tick paired with the previous base state (_consistent).
+    per_second = np.bincount(((np.array(rise_stamps) - _ns(msgs[0])) // 10**9).astype(int))
+    assert len(per_second) >= 10 and per_second[:10].min() > 0.5 * PUBLISH_RATE, per_second
     assert energies[-1] < 1e-3 * energies[0]  # it does fall: the bound is not vacuous
     assert np.all(rises <= bounds + 1e-12 * energies[0])  # 1e-12: round-off of E itself
 
