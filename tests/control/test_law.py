@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The coordinated law without ROS, on the core's ticks: each property against physics or
-Pinocchio, and the loop closed in-process around the MuJoCo simulator."""
+Pinocchio, for one end effector (the panda, r = 1) and two (baxter, r = 2), and the loop
+closed in-process around the MuJoCo simulator."""
 
 import numpy as np
 import pinocchio as pin
@@ -12,6 +13,7 @@ from ffm_dynamics.control import (
     Target,
     attitude_error,
     circle_reference,
+    circle_references,
     coordinated_law,
     energy,
     potential,
@@ -27,9 +29,14 @@ NO_DAMPING = Gains(k_base=100.0, d_base=0.0, k_position=400.0, d_position=0.0,
 UNLIMITED = 1e300
 
 
-@pytest.fixture(scope='module')
-def panda():
-    return load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
+BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
+ROBOTS = ('panda', 'baxter')
+
+
+@pytest.fixture(scope='module', params=ROBOTS)
+def robot(request):
+    """The panda (m 1, r 1) and baxter (m 2, r 2) on a 100 kg bus."""
+    return request.param, load_robot(request.param, **BUS)
 
 
 def _core(robot):
@@ -38,11 +45,10 @@ def _core(robot):
 
 def reduced_state(tick, q, v):
     """The law's input from a core tick and the state it was computed at."""
-    gamma_ext = np.vstack((tick.gamma, tick.z_a[None])) if tick.z_a.size else tick.gamma
     r_wb = pin.Quaternion(q[6], q[3], q[4], q[5]).toRotationMatrix()
-    return ReducedState(gamma_ext, tick.m_breve, tick.c_breve, tick.c_c, tick.mu_k, tick.v_c,
-                        v[3:6], tick.nu_e_oplus, tick.zeta, tick.ee_position_com,
-                        tick.ee_rotation, r_wb)
+    return ReducedState(tick.gamma_ext, tick.m_breve, tick.c_breve, tick.c_c,
+                        tick.mu_k_matrix, tick.v_c, v[3:6], tick.nu_e_oplus, tick.zetas,
+                        tick.ee_positions_com, tick.ee_rotations, r_wb)
 
 
 def _random_state(model, rng):
@@ -52,19 +58,22 @@ def _random_state(model, rng):
     return q, rng.normal(size=model.nv)
 
 
-def _random_target(rng):
-    return Target(pin.exp3(rng.normal(size=3)), rng.normal(size=3) * 0.3,
-                  pin.exp3(rng.normal(size=3)), rng.normal(size=3), rng.normal(size=3))
+def _random_target(rng, m):
+    return Target(pin.exp3(rng.normal(size=3)), rng.normal(size=(m, 3)) * 0.3,
+                  np.array([pin.exp3(rng.normal(size=3)) for _ in range(m)]),
+                  rng.normal(size=(m, 3)), rng.normal(size=(m, 3)))
 
 
-def test_base_force_is_zero_to_round_off(panda):
+def test_base_force_is_zero_to_round_off(robot):
+    _, robot = robot
     rng = np.random.default_rng(1)
-    core = _core(panda)
+    core = _core(robot)
     for _ in range(20):
-        q, v = _random_state(panda.model, rng)
+        q, v = _random_state(robot.model, rng)
         tick = core.step(q, v)
-        command = coordinated_law(reduced_state(tick, q, v), _random_target(rng), GAINS,
-                                  feed_forward=True, effort_limit=np.full(7, UNLIMITED),
+        command = coordinated_law(reduced_state(tick, q, v), _random_target(rng, robot.m),
+                                  GAINS, feed_forward=True,
+                                  effort_limit=np.full(robot.n, UNLIMITED),
                                   base_torque_limit=UNLIMITED)
         # u[0:3] = R_cb^T f_c with f_c = 0: a sum of products whose every term is zero, so
         # the result is round-off of |u| (1e-13 relative leaves a factor 100 over 1e-15).
@@ -74,28 +83,30 @@ def test_base_force_is_zero_to_round_off(panda):
         assert command.u @ v == pytest.approx(command.w_hat @ nu, rel=1e-12, abs=1e-12)
 
 
-def test_pose_forces_are_minus_the_gradient_of_the_potential(panda):
+def test_pose_forces_are_minus_the_gradient_of_the_potential(robot):
     # Along any motion v, dV/dt = grad V . nu_breve; with no damping and no feed-forward the
     # law's reduced force is -grad V. Central difference through pin.integrate, h = 1e-6:
     # truncation ~h^2 |V'''| ~ 1e-11 against |dV/dt| ~ 10, so 1e-7 relative has margin.
+    _, robot = robot
     rng = np.random.default_rng(2)
-    core = _core(panda)
+    core = _core(robot)
     h = 1e-6
+    size = 3 + 6 * robot.m
     for _ in range(10):
-        q, v = _random_state(panda.model, rng)
-        target = _random_target(rng)
+        q, v = _random_state(robot.model, rng)
+        target = _random_target(rng, robot.m)
         state = reduced_state(core.step(q, v), q, v)
         command = coordinated_law(state, target, NO_DAMPING, feed_forward=False,
-                                  effort_limit=np.full(7, UNLIMITED),
+                                  effort_limit=np.full(robot.n, UNLIMITED),
                                   base_torque_limit=UNLIMITED)
         ends = []
         for sign in (1.0, -1.0):
-            q_moved = pin.integrate(panda.model, q, sign * h * v)
+            q_moved = pin.integrate(robot.model, q, sign * h * v)
             ends.append(potential(reduced_state(core.step(q_moved, v), q_moved, v), target,
                                   NO_DAMPING))
         rate = (ends[0] - ends[1]) / (2.0 * h)
         nu_breve = np.concatenate((state.w_b, state.nu_e_oplus))
-        assert -command.w_hat[3:12] @ nu_breve == pytest.approx(rate, rel=1e-7, abs=1e-7)
+        assert -command.w_hat[3:3 + size] @ nu_breve == pytest.approx(rate, rel=1e-7, abs=1e-7)
 
 
 @pytest.mark.parametrize('angle', [0.0, 0.3, 2.0, np.pi - 1e-6, np.pi])
@@ -116,13 +127,15 @@ def test_attitude_error_is_the_quaternion_of_the_relative_rotation(angle):
             assert direction @ axis > 0.0
 
 
-def test_torques_are_clipped_to_the_limits_and_reported(panda):
+def test_torques_are_clipped_to_the_limits_and_reported(robot):
+    _, robot = robot
     rng = np.random.default_rng(4)
-    q, v = _random_state(panda.model, rng)
-    state = reduced_state(_core(panda).step(q, v), q, v)
+    q, v = _random_state(robot.model, rng)
+    state = reduced_state(_core(robot).step(q, v), q, v)
+    still = np.zeros((robot.m, 3))
     far = Target(state.base_rotation @ pin.exp3(np.array([1.0, 0.0, 0.0])),
-                 state.ee_position + 10.0, state.ee_rotation, np.zeros(3), np.zeros(3))
-    limits = panda.model.effortLimit[6:]
+                 state.ee_positions + 10.0, state.ee_rotations, still, still)
+    limits = robot.model.effortLimit[6:]
     command = coordinated_law(state, far, GAINS, feed_forward=False, effort_limit=limits,
                               base_torque_limit=5.0)
     assert command.clipped.any()
@@ -149,10 +162,50 @@ def test_circle_reference_is_consistent_and_starts_at_its_start():
         assert np.linalg.norm(p - (start + [0.0, 0.0, 0.05])) == pytest.approx(0.05)
 
 
-def _run(robot, target_at, feed_forward, seconds, period=0.005):
+def test_mirrored_circles_are_mirror_images_in_y():
+    # Each EE's circle is circle_reference about its own start; odd EEs mirrored in y.
+    starts = np.array([[0.3, 0.4, 0.1], [0.3, -0.4, 0.1]])
+    for t in (-1.0, 0.0, 0.9, 2.2):
+        p, v, a = circle_references(starts, 0.05, 4.0, t)
+        for i, start in enumerate(starts):
+            mirror = np.array([1.0, -1.0 if i else 1.0, 1.0])
+            single = circle_reference(start, 0.05, 4.0, t)
+            np.testing.assert_allclose(p[i] - start, mirror * (single[0] - start), atol=1e-15)
+            np.testing.assert_allclose(v[i], mirror * single[1], atol=1e-15)
+            np.testing.assert_allclose(a[i], mirror * single[2], atol=1e-15)
+
+
+def test_every_self_motion_speed_is_damped():
+    """Baxter (r = 2) moving in its self-motion alone, v = K_hat zeta_0, at its target pose:
+    the law's only reduced force is -d_zeta zeta_0 and its power u . v = -d_zeta |zeta_0|^2,
+    for each of the r speeds and any combination."""
+    robot = load_robot('baxter', **BUS)
+    core = _core(robot)
+    q = np.concatenate((np.zeros(6), [1.0], HOME_CONFIGURATIONS['baxter']))
+    basis = core.step(q, np.zeros(robot.model.nv)).k_basis
+    for zeta_0 in ([1.0, 0.0], [0.0, 1.0], [0.3, -0.7]):
+        zeta_0 = np.array(zeta_0)
+        v = basis @ zeta_0
+        core.reset()
+        tick = core.step(q, v)
+        state = reduced_state(tick, q, v)
+        # Z_a^T K_hat = I: the ruler reads the speeds back (round-off of a 14-term sum).
+        np.testing.assert_allclose(tick.zetas, zeta_0, atol=1e-12)
+        at_rest = np.zeros((2, 3))
+        command = coordinated_law(
+            state, Target(state.base_rotation, state.ee_positions, state.ee_rotations,
+                          at_rest, at_rest), GAINS, feed_forward=False,
+            effort_limit=np.full(robot.n, UNLIMITED), base_torque_limit=UNLIMITED)
+        # Gamma K_hat = 0: no pose speed, so no damping of it; no pose error either.
+        np.testing.assert_allclose(command.w_hat[:18], 0.0, atol=1e-12)
+        np.testing.assert_allclose(command.w_hat[18:], -GAINS.d_zeta * zeta_0, atol=1e-12)
+        assert command.u @ v == pytest.approx(-GAINS.d_zeta * zeta_0 @ zeta_0, rel=1e-10)
+
+
+def _run(name, robot, target_at, feed_forward, seconds, period=0.005):
     """Close the loop in-process: every ``period`` the law's torques held over the steps."""
     core, sim = _core(robot), Simulator(robot)
-    sim.reset(HOME_CONFIGURATIONS['panda'])
+    sim.reset(HOME_CONFIGURATIONS[name])
     out = []
     for k in range(round(seconds / period)):
         q, v = sim.state()
@@ -168,20 +221,23 @@ def _run(robot, target_at, feed_forward, seconds, period=0.005):
     return out
 
 
-def test_in_process_regulation_converges_with_a_passive_energy(panda):
+def test_in_process_regulation_converges_with_a_passive_energy(robot):
+    name, robot = robot
     start = {}
+    still = np.zeros((robot.m, 3))
 
     def target_at(t, state):
         if not start:
             start.update(base=state.base_rotation @ pin.exp3(np.array([0.0, 0.0, 0.05])),
-                         p=state.ee_position + [0.05, 0.0, 0.0],
-                         ee=state.ee_rotation @ pin.exp3(np.array([0.1, 0.0, 0.0])))
-        return Target(start['base'], start['p'], start['ee'], np.zeros(3), np.zeros(3))
+                         p=state.ee_positions + [0.05, 0.0, 0.0],
+                         ee=np.array([r @ pin.exp3(np.array([0.1, 0.0, 0.0]))
+                                      for r in state.ee_rotations]))
+        return Target(start['base'], start['p'], start['ee'], still, still)
 
-    out = _run(panda, target_at, feed_forward=False, seconds=10.0)
+    out = _run(name, robot, target_at, feed_forward=False, seconds=10.0)
     final = out[-1][1]
-    assert np.linalg.norm(final.position_error) < 1e-3
-    assert 2.0 * np.arcsin(np.linalg.norm(final.orientation_error)) < 0.01
+    assert np.linalg.norm(final.position_error, axis=1).max() < 1e-3
+    assert 2.0 * np.arcsin(np.linalg.norm(final.orientation_error, axis=1).max()) < 0.01
     assert 2.0 * np.arcsin(np.linalg.norm(final.base_error)) < 0.005
     energies = np.array([e for e, _, _ in out])
     # Held torques over 5 ms: the energy may rise within a step by the work of the force's
@@ -190,3 +246,27 @@ def test_in_process_regulation_converges_with_a_passive_energy(panda):
     assert np.diff(energies).max() < 1e-3 * energies[0]
     linear = np.array([p for _, _, p in out])
     np.testing.assert_allclose(linear, 0.0, atol=1e-9)
+
+
+def test_in_process_circles_track_better_with_the_feed_forward():
+    """Baxter, a 4 cm circle with each hand about the CoM in 4 s: the feed-forward's
+    M_breve a_r + C_breve nu_r + C_c v_c cancels what the PD alone lags by."""
+    robot = load_robot('baxter', **BUS)
+    errors = {}
+    for feed_forward in (False, True):
+        start = {}
+
+        def target_at(t, state):
+            if not start:
+                start.update(base=state.base_rotation, p=state.ee_positions.copy(),
+                             ee=state.ee_rotations.copy())
+            p, v, a = circle_references(start['p'], 0.04, 4.0, t - 0.5)
+            return Target(start['base'], p, start['ee'], v, a)
+
+        out = _run('baxter', robot, target_at, feed_forward=feed_forward, seconds=4.5)
+        errors[feed_forward] = max(np.linalg.norm(c.position_error, axis=1).max()
+                                   for _, c, _ in out[len(out) // 2:])
+    print(f'largest EE position error over the second half: {errors}')
+    # PD alone lags by about |a_r| m_eff / k_p (~1 cm here); the feed-forward leaves what
+    # the 5 ms held torques and the damping of the orientation miss: several times less.
+    assert errors[True] < 0.3 * errors[False]

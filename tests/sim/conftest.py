@@ -10,8 +10,10 @@ from ffm_dynamics.core import load_robot
 # As config/ffm_dynamics.yaml: a 100 kg bus, CoM at the base origin, inertia diag(10, 10, 10).
 BUS = {'base_mass': 100.0, 'base_com': [0.0, 0.0, 0.0], 'base_inertia': [10.0, 10.0, 10.0]}
 
-# The three shipped robots, each with its URDF base and on a 100 kg bus.
-CASES = [(name, base) for name in ('panda', 'xarm7', 'ur5') for base in ('urdf', 'bus')]
+# The three one-arm robots, each with its URDF base and on a 100 kg bus; the three with two
+# end effectors (two arms; tiago_pro's on a lift, talos's on legs and torso) on the bus.
+CASES = ([(name, base) for name in ('panda', 'xarm7', 'ur5') for base in ('urdf', 'bus')]
+         + [(name, 'bus') for name in ('baxter', 'tiago_pro', 'talos')])
 
 
 def robot_for(name, base):
@@ -21,7 +23,8 @@ def robot_for(name, base):
 
 @pytest.fixture(scope='session', params=CASES, ids=[f'{n}-{b}' for n, b in CASES])
 def any_robot(request):
-    """Each shipped robot, on its URDF base and on the bus."""
+    """Each shipped robot: the one-arm ones on their URDF base and on the bus, the others on
+    the bus."""
     return robot_for(*request.param)
 
 

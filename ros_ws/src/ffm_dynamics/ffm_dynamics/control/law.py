@@ -1,26 +1,29 @@
 # SPDX-License-Identifier: Apache-2.0
 """The coordinated control law in the reduced coordinates (NumPy only, no ROS, no model).
 
-Coordinates (see ``docs/theory.md``): ``nu = Gamma_ext v = [v_c; w_b; nu_e_oplus; zeta]``,
+Coordinates (see ``docs/theory.md``), for ``m`` end effectors and ``r`` self-motion speeds:
+``nu = Gamma_ext v = [v_c (3); w_b (3); nu_e1_oplus (6); ...; nu_em_oplus (6); zeta (r)]``,
 ``v_c`` the CoM velocity (world axes), ``w_b`` the base angular velocity (base frame),
-``nu_e_oplus`` the EE twist about the CoM in EE axes (linear: ``R_ew d/dt(p_e - p_c)``;
-angular: the EE angular velocity), ``zeta`` the self-motion speed. The reduced dynamics
-``M_hat nu_dot + C_hat nu = w_hat`` with ``M_hat = blockdiag(m E, M_breve, mu_k)``.
+``nu_ei_oplus`` EE i's twist about the CoM in its own axes (linear:
+``R_eiw d/dt(p_ei - p_c)``; angular: its angular velocity), ``zeta`` the self-motion speeds.
+The reduced dynamics ``M_hat nu_dot + C_hat nu = w_hat`` with
+``M_hat = blockdiag(m E, M_breve, mu_K)``, ``M_breve`` of size ``3 + 6 m``.
 
-The law (Giordano, Ott, Albu-Schaeffer, RA-L 2019), ``w_hat = [0; tau_breve; w_zeta]``:
+The law (Giordano, Ott, Albu-Schaeffer, RA-L 2019, stacked over the EEs),
+``w_hat = [0; tau_breve; w_zeta]``:
 
     tau_breve = M_breve a_r + C_breve nu_r + C_c v_c - K_d (nu_breve - nu_r) - grad V
-    w_zeta    = -d_zeta zeta
+    w_zeta    = -d_zeta zeta           (all r speeds)
 
-``nu_breve = [w_b; nu_e_oplus]``, ``nu_r`` and ``a_r`` the reference velocity and its rate
-(the EE target's velocity and acceleration relative to the CoM, in EE axes; the attitude
-targets are at rest), and ``V`` the potential of the pose errors:
+``nu_breve = [w_b; nu_e1_oplus; ...]``, ``nu_r`` and ``a_r`` the reference velocity and its
+rate (each EE target's velocity and acceleration relative to the CoM, in that EE's axes; the
+attitude targets are at rest), and ``V`` the potential of the pose errors:
 
 - base attitude: ``2 k_b (1 - eta_b)`` with ``(eta_b, eps_b)`` the quaternion of
   ``R_wb,d^T R_wb`` (``eta >= 0``); its gradient on ``w_b`` (base frame) is ``k_b eps_b``;
-- EE position: ``1/2 k_p |p_ce - p_d|^2`` on ``p_ce = p_e - p_c`` (world axes), gradient
-  ``k_p R_ew (p_ce - p_d)`` on the linear rows of ``nu_e_oplus``;
-- EE orientation: ``2 k_o (1 - eta_e)``, gradient ``k_o eps_e`` on the angular rows.
+- EE i position: ``1/2 k_p |p_cei - p_di|^2`` on ``p_cei = p_ei - p_c`` (world axes),
+  gradient ``k_p R_eiw (p_cei - p_di)`` on the linear rows of ``nu_ei_oplus``;
+- EE i orientation: ``2 k_o (1 - eta_ei)``, gradient ``k_o eps_ei`` on its angular rows.
 
 ``f_c = 0``: the CoM row of ``Gamma_ext^T`` is ``[R_cb^T f_c; 0; ...]``, so the generalized
 force ``u = Gamma_ext^T w_hat`` has a zero base force, ``u[0:3]``, to round-off (reported);
@@ -39,7 +42,7 @@ __all__ = ['Command', 'Gains', 'ReducedState', 'Target', 'attitude_error', 'coor
 
 @dataclass(frozen=True)
 class Gains:
-    """Stiffness and damping of the law; SI units."""
+    """Stiffness and damping of the law, the same for every EE; SI units."""
 
     k_base: float
     """Base attitude stiffness [N m/rad]."""
@@ -54,53 +57,60 @@ class Gains:
     d_orientation: float
     """EE angular-velocity damping [N m s/rad]."""
     d_zeta: float
-    """Self-motion damping [units of mu_k per s]."""
+    """Self-motion damping, on each of the r speeds [units of mu_K per s]."""
 
 
 @dataclass(frozen=True)
 class Target:
-    """Where the law steers: base attitude, and the EE pose relative to the CoM."""
+    """Where the law steers: base attitude, and each EE's pose relative to the CoM
+    (``m`` rows, in the EE order of the dynamics node)."""
 
     base_rotation: np.ndarray
     """(3, 3) R_wb,d."""
-    ee_position: np.ndarray
-    """(3,) p_d: EE relative to the CoM, world axes [m]."""
-    ee_rotation: np.ndarray
-    """(3, 3) R_we,d."""
-    ee_velocity: np.ndarray
-    """(3,) d/dt p_d, world axes [m/s]."""
-    ee_acceleration: np.ndarray
-    """(3,) d^2/dt^2 p_d, world axes [m/s^2]."""
+    ee_positions: np.ndarray
+    """(m, 3) p_di: EE i relative to the CoM, world axes [m]."""
+    ee_rotations: np.ndarray
+    """(m, 3, 3) R_wei,d."""
+    ee_velocities: np.ndarray
+    """(m, 3) d/dt p_di, world axes [m/s]."""
+    ee_accelerations: np.ndarray
+    """(m, 3) d^2/dt^2 p_di, world axes [m/s^2]."""
 
 
 @dataclass(frozen=True)
 class ReducedState:
     """What the law reads of one tick of the dynamics node (its ``ReducedDynamics`` and
-    ``SelfMotion``); ``N = 6 + n``, ``N_ext`` 13 (n = 7) or 12 (n = 6)."""
+    ``SelfMotion``); ``N = 6 + n`` generalized velocities, ``B = 3 + 6 m``."""
 
     gamma_ext: np.ndarray
-    """(N_ext, N) [Gamma; z_a^T]."""
+    """(N, N) [Gamma; Z_a^T]."""
     m_breve: np.ndarray
-    """(9, 9)."""
+    """(B, B)."""
     c_breve: np.ndarray
-    """(9, 9)."""
+    """(B, B)."""
     c_c: np.ndarray
-    """(9, 3)."""
-    mu_k: float
-    """Self-motion inertia (0 for n = 6)."""
+    """(B, 3)."""
+    mu_k: np.ndarray
+    """(r, r) self-motion inertia mu_K."""
     v_c: np.ndarray
     """(3,) [m/s], world axes."""
     w_b: np.ndarray
     """(3,) [rad/s], base frame."""
     nu_e_oplus: np.ndarray
-    """(6,) [m/s, rad/s], EE axes."""
-    zeta: float
-    ee_position: np.ndarray
-    """(3,) p_e - p_c, world axes [m]."""
-    ee_rotation: np.ndarray
-    """(3, 3) R_we."""
+    """(6 m,) [m/s, rad/s], each EE's in its own axes."""
+    zeta: np.ndarray
+    """(r,) self-motion speeds."""
+    ee_positions: np.ndarray
+    """(m, 3) p_ei - p_c, world axes [m]."""
+    ee_rotations: np.ndarray
+    """(m, 3, 3) R_wei."""
     base_rotation: np.ndarray
     """(3, 3) R_wb."""
+
+    @property
+    def m(self) -> int:
+        """Number of end effectors."""
+        return self.ee_positions.shape[0]
 
 
 @dataclass(frozen=True)
@@ -108,7 +118,7 @@ class Command:
     """The law's output for one tick."""
 
     w_hat: np.ndarray
-    """(N_ext,) reduced forces [0; tau_breve; w_zeta]."""
+    """(N,) reduced forces [0 (3); tau_breve (3 + 6 m); w_zeta (r)]."""
     u: np.ndarray
     """(N,) generalized forces Gamma_ext^T w_hat, [f_b; tau_b; tau], before clipping."""
     base_torque: np.ndarray
@@ -120,9 +130,9 @@ class Command:
     clipped: np.ndarray
     """(3 + n,) bool: the base torque axes and the joints that were clipped."""
     position_error: np.ndarray
-    """(3,) p_ce - p_d, world axes [m]."""
+    """(m, 3) p_cei - p_di, world axes [m]."""
     orientation_error: np.ndarray
-    """(3,) eps_e, the EE attitude error's quaternion vector part, EE axes."""
+    """(m, 3) eps_ei, each EE attitude error's quaternion vector part, EE axes."""
     base_error: np.ndarray
     """(3,) eps_b, the base attitude error's quaternion vector part, base frame."""
     feed_forward: bool
@@ -161,49 +171,62 @@ def attitude_error(rotation: np.ndarray, target: np.ndarray):
 
 
 def potential(state: ReducedState, target: Target, gains: Gains) -> float:
-    """``V`` of the pose errors [J]."""
+    """``V`` of the pose errors [J], summed over the EEs."""
     eta_b, _ = attitude_error(state.base_rotation, target.base_rotation)
-    eta_e, _ = attitude_error(state.ee_rotation, target.ee_rotation)
-    dp = state.ee_position - target.ee_position
-    return (2.0 * gains.k_base * (1.0 - eta_b) + 2.0 * gains.k_orientation * (1.0 - eta_e)
-            + 0.5 * gains.k_position * float(dp @ dp))
+    value = 2.0 * gains.k_base * (1.0 - eta_b)
+    for i in range(state.m):
+        eta_e, _ = attitude_error(state.ee_rotations[i], target.ee_rotations[i])
+        dp = state.ee_positions[i] - target.ee_positions[i]
+        value += 2.0 * gains.k_orientation * (1.0 - eta_e) + 0.5 * gains.k_position * dp @ dp
+    return float(value)
 
 
 def energy(state: ReducedState, target: Target, gains: Gains) -> float:
-    """``1/2 nu_breve^T M_breve nu_breve + 1/2 mu_k zeta^2 + V`` [J]: the CoM's kinetic
+    """``1/2 nu_breve^T M_breve nu_breve + 1/2 zeta^T mu_K zeta + V`` [J]: the CoM's kinetic
     energy left out (constant when ``f_c = 0``)."""
     nu = np.concatenate((state.w_b, state.nu_e_oplus))
-    return (0.5 * float(nu @ state.m_breve @ nu) + 0.5 * state.mu_k * state.zeta ** 2
+    zeta = state.zeta
+    return (0.5 * float(nu @ state.m_breve @ nu) + 0.5 * float(zeta @ state.mu_k @ zeta)
             + potential(state, target, gains))
 
 
 def coordinated_law(state: ReducedState, target: Target, gains: Gains, *, feed_forward: bool,
                     effort_limit: np.ndarray, base_torque_limit: float) -> Command:
     """The command for one tick; ``effort_limit`` (n,) [N m or N] and ``base_torque_limit``
-    [N m] bound each joint torque and each base torque axis."""
-    r_ew = state.ee_rotation.T
-    w_e = state.nu_e_oplus[3:]
+    [N m] bound each joint torque and each base torque axis. ``target`` must have the
+    state's ``m`` EEs (else ``ValueError``)."""
+    m = state.m
+    if np.shape(target.ee_positions) != (m, 3):
+        raise ValueError(f'the target has {np.shape(target.ee_positions)[0]} EE positions, '
+                         f'the state {m} end effectors')
+    size = 3 + 6 * m
     nu_breve = np.concatenate((state.w_b, state.nu_e_oplus))
-    lin_r = r_ew @ target.ee_velocity
-    nu_r = np.zeros(9)
-    nu_r[3:6] = lin_r
+    nu_r = np.zeros(size)
+    a_r = np.zeros(size)
+    grad = np.empty(size)
     _, eps_b = attitude_error(state.base_rotation, target.base_rotation)
-    _, eps_e = attitude_error(state.ee_rotation, target.ee_rotation)
-    position_error = state.ee_position - target.ee_position
-    grad = np.concatenate((gains.k_base * eps_b, gains.k_position * (r_ew @ position_error),
-                           gains.k_orientation * eps_e))
-    damping = np.repeat((gains.d_base, gains.d_position, gains.d_orientation), 3)
+    grad[:3] = gains.k_base * eps_b
+    position_error = state.ee_positions - target.ee_positions
+    orientation_error = np.empty((m, 3))
+    for i in range(m):
+        row = 3 + 6 * i
+        r_ew = state.ee_rotations[i].T
+        lin_r = r_ew @ target.ee_velocities[i]
+        nu_r[row:row + 3] = lin_r
+        # d/dt (R_ew pdot_d) = R_ew pddot_d - w_e^x R_ew pdot_d, since d/dt R_ew = -w_e^x R_ew.
+        w_e = state.nu_e_oplus[6 * i + 3:6 * i + 6]
+        a_r[row:row + 3] = r_ew @ target.ee_accelerations[i] - np.cross(w_e, lin_r)
+        _, orientation_error[i] = attitude_error(state.ee_rotations[i], target.ee_rotations[i])
+        grad[row:row + 3] = gains.k_position * (r_ew @ position_error[i])
+        grad[row + 3:row + 6] = gains.k_orientation * orientation_error[i]
+    damping = np.concatenate((np.full(3, gains.d_base), np.tile(np.repeat(
+        (gains.d_position, gains.d_orientation), 3), m)))
     tau_breve = -damping * (nu_breve - nu_r) - grad
     if feed_forward:
-        # d/dt (R_ew pdot_d) = R_ew pddot_d - w_e^x R_ew pdot_d, since d/dt R_ew = -w_e^x R_ew.
-        a_r = np.zeros(9)
-        a_r[3:6] = r_ew @ target.ee_acceleration - np.cross(w_e, lin_r)
         tau_breve += state.m_breve @ a_r + state.c_breve @ nu_r + state.c_c @ state.v_c
-    n_ext = state.gamma_ext.shape[0]
-    w_hat = np.zeros(n_ext)
-    w_hat[3:12] = tau_breve
-    if n_ext == 13:
-        w_hat[12] = -gains.d_zeta * state.zeta
+    w_hat = np.zeros(state.gamma_ext.shape[0])
+    w_hat[3:3 + size] = tau_breve
+    w_hat[3 + size:] = -gains.d_zeta * state.zeta
     u = state.gamma_ext.T @ w_hat
     limits = np.concatenate((np.full(3, base_torque_limit), effort_limit))
     actuated = u[3:]
@@ -211,4 +234,5 @@ def coordinated_law(state: ReducedState, target: Target, gains: Gains, *, feed_f
     return Command(w_hat=w_hat, u=u, base_torque=bounded[:3], joint_torques=bounded[3:],
                    base_force_residual=float(np.abs(u[:3]).max()),
                    clipped=bounded != actuated, position_error=position_error,
-                   orientation_error=eps_e, base_error=eps_b, feed_forward=feed_forward)
+                   orientation_error=orientation_error, base_error=eps_b,
+                   feed_forward=feed_forward)

@@ -185,7 +185,8 @@ class SimNode(Node):
             f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '
             f'publishing every {self.period * 1e3:g} ms, '
             f'{"real time" if self.real_time else "as fast as possible"}; turning at '
-            f'{motion.depth:.4f} of the way to the target (sigma_G = {p["sigma_turn"]:g})')
+            f'{", ".join(f"{d:.4f}" for d in motion.depths)} of the way to the target '
+            f'(sigma_G = {p["sigma_turn"]:g}{", the arms in turn" if self.robot.m > 1 else ""})')
 
     def publish(self):
         """Publish the current state on joint_states, base_state (and /clock)."""

@@ -22,11 +22,14 @@ from .trajectory import (
                          HOME_CONFIGURATIONS,
                          ComputedTorqueTracker,
                          SingularityPass,
+                         TakingTurns,
+                         own_joints,
                          plan_pass,
                          turning_depth,
 )
 
 __all__ = [
     'ComputedTorqueTracker', 'HOME_CONFIGURATIONS', 'MjRobot', 'Simulator', 'SingularityPass',
-    'build_mujoco', 'mjcf_from_model', 'plan_pass', 'turning_depth',
+    'TakingTurns', 'build_mujoco', 'mjcf_from_model', 'own_joints', 'plan_pass',
+    'turning_depth',
 ]

@@ -13,7 +13,9 @@ already removed, base inertia override already applied), not from the URDF a sec
   fixed to that joint;
 - a ``freejoint`` at the base; for the arm, ``hinge`` or ``slide`` joints with the Pinocchio
   joint's axis (read from its motion subspace), since ``load_robot`` leaves only 1-DOF
-  revolute and prismatic arm joints;
+  revolute, continuous and prismatic arm joints. A continuous joint (Pinocchio's unbounded
+  revolute, configuration ``(cos, sin)``) is an unlimited hinge whose ``qpos`` is its angle,
+  which is also what the core's ``q`` carries for it;
 - no meshes, visuals or geoms at all (so no contacts), gravity off, no joint limits, no
   damping, friction loss or armature: the only forces are the joint torques of the tracker,
   which are internal, so linear and angular momentum are conserved.
@@ -60,7 +62,9 @@ class MjRobot:
         joint_names: the arm joints, in Pinocchio's velocity order.
         qpos_adr: for each arm joint, its index in MuJoCo's ``qpos``.
         dof_adr: for each arm joint, its index in MuJoCo's ``qvel``.
-        pin_idx_q: for each arm joint, its first index in Pinocchio's ``q``.
+        pin_idx_q: for each arm joint, its index in the core's ``q`` (``7 + n`` entries, a
+            continuous joint's angle like any revolute joint's; see
+            :meth:`ffm_dynamics.core.RobotDescription.pinocchio_configuration`).
         pin_idx_v: for each arm joint, its index in Pinocchio's ``v``.
     """
 
@@ -104,10 +108,10 @@ def _joint_kind(model, joint_id):
     """Return (MJCF joint type, unit axis in the joint frame) of a 1-DOF arm joint."""
     joint = model.joints[joint_id]
     name = model.names[joint_id]
-    if joint.nv != 1 or joint.nq != 1:
+    if joint.nv != 1 or joint.nq not in (1, 2):
         raise ValueError(
             f'joint {name!r} of type {joint.shortname()} cannot be simulated: only 1-DOF '
-            'revolute and prismatic arm joints are supported')
+            'revolute, continuous and prismatic arm joints are supported')
     jdata = joint.createData()
     joint.calc(jdata, pin.neutral(model))
     motion = np.asarray(jdata.S).reshape(6)
@@ -253,6 +257,6 @@ def build_mujoco(model, *, timestep=1e-3, integrator='RK4'):
         joint_names=tuple(model.names[j] for j in arm),
         qpos_adr=np.array([mj_model.jnt_qposadr[j] for j in mj_joint], dtype=int),
         dof_adr=np.array([mj_model.jnt_dofadr[j] for j in mj_joint], dtype=int),
-        pin_idx_q=np.array([model.joints[j].idx_q for j in arm], dtype=int),
+        pin_idx_q=np.array([model.joints[j].idx_v + 1 for j in arm], dtype=int),
         pin_idx_v=np.array([model.joints[j].idx_v for j in arm], dtype=int),
     )

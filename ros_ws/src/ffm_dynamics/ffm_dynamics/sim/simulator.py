@@ -4,7 +4,8 @@
 State exchanged with callers (REP 103, SI units), as in :mod:`ffm_dynamics.core.state`:
 
 - ``q = [p_wb (3), quaternion x y z w (4), q_arm (n)]``: base position in the world [m],
-  base orientation R_wb, arm joint positions [rad or m] in ``joint_names`` order;
+  base orientation R_wb, arm joint positions [rad or m] in ``joint_names`` order (a
+  continuous joint's angle, as the core's ``q``);
 - ``v = [v_b (3), w_b (3), qdot (n)]``: base linear [m/s] and angular [rad/s] velocity of the
   base origin, **both in the base frame**, then the arm joint velocities.
 

@@ -13,6 +13,12 @@ core's ``sigma_G`` first falls to ``sigma_turn`` along the line (:func:`turning_
 ``sigma_turn`` below the freeze threshold ``sigma_c3`` and ``home`` above ``sigma_c2``, every
 period crosses the exact, damped and frozen tiers and comes back, without touching the exact
 singularity. Joint positions are in rad (revolute) or m (prismatic), time in s.
+
+A robot with several end effectors has one such pass per EE, played in turn
+(:class:`TakingTurns`): in pass i only the joints of EE i's own chain (those that move no
+other EE's frame) run from ``home`` toward their ``target`` values and back, the shared
+joints (a torso) and the other arms holding ``home``; each pass turns where ``sigma_G`` reaches
+``sigma_turn`` along its own line.
 """
 
 import math
@@ -27,6 +33,14 @@ HOME_CONFIGURATIONS = {
     'panda': (0.0, -0.785, 0.0, -2.356, 0.0, 1.571, 0.785),
     'xarm7': (0.0, -0.6, 0.0, 1.0, 0.0, 1.6, 0.0),
     'ur5': (0.0, -1.2, 1.8, -2.0, -1.57, 0.0),
+    # Both arms bent the same way (left_*, then right_*).
+    'baxter': (0.0, -0.55, 0.0, 1.2, 0.0, 0.9, 0.0) * 2,
+    # Torso lift half-way, then the left and the right arm bent as mirror images.
+    'tiago_pro': (0.15, 0.5, -0.6, 0.0, -1.4, 0.0, 0.8, 0.0,
+                  -0.5, -0.6, 0.0, -1.4, 0.0, 0.8, 0.0),
+    # Legs and torso straight, the arms bent as mirror images.
+    'talos': (0.0,) * 14 + (0.2, 0.5, 0.0, -1.2, 0.0, 0.3, 0.0)
+             + (-0.2, -0.5, 0.0, -1.2, 0.0, 0.3, 0.0),
 }
 
 DEFAULT_PERIOD = 10.0
@@ -60,6 +74,11 @@ class SingularityPass:
         if not self.period > 0.0:
             raise ValueError(f'period={self.period!r} must be > 0 [s]')
 
+    @property
+    def depths(self):
+        """The turning fraction of each pass: ``(depth,)``."""
+        return (self.depth,)
+
     def point(self, fraction):
         """Configuration at ``fraction`` of the way from home to target (n,)."""
         return self.home + fraction * (self.target - self.home)
@@ -73,6 +92,56 @@ class SingularityPass:
         s_ddot = half * omega * omega * math.cos(omega * t)
         delta = self.target - self.home
         return self.home + s * delta, s_dot * delta, s_ddot * delta
+
+
+@dataclass(frozen=True)
+class TakingTurns:
+    """Passes (:class:`SingularityPass`) of one ``home`` played one after another, then again:
+    pass ``k`` runs over ``[k T, (k + 1) T)`` of each cycle of ``len(passes) T``, ``T`` their
+    common period. Each starts and ends at rest at ``home``, so the joins are smooth."""
+
+    passes: tuple
+
+    def __post_init__(self):
+        """Validate: one or more passes with one home and one period."""
+        if not self.passes:
+            raise ValueError('TakingTurns needs at least one pass')
+        first = self.passes[0]
+        for other in self.passes[1:]:
+            if not np.array_equal(other.home, first.home) or other.period != first.period:
+                raise ValueError('the passes taking turns must share their home and period')
+
+    @property
+    def home(self):
+        """Start and end configuration (n,) [rad or m]."""
+        return self.passes[0].home
+
+    @property
+    def period(self):
+        """Duration of one pass [s] (a whole cycle is ``len(passes)`` times longer)."""
+        return self.passes[0].period
+
+    @property
+    def depths(self):
+        """The turning fraction of each pass, in turn order."""
+        return tuple(p.depth for p in self.passes)
+
+    def sample(self, t):
+        """Return the desired ``(q, qdot, qddot)`` at time ``t`` [s], each (n,)."""
+        k = math.floor(t / self.period)
+        return self.passes[k % len(self.passes)].sample(t - k * self.period)
+
+
+def own_joints(robot):
+    """For each EE of ``robot``, the indices (into ``joint_names``) of the arm joints that
+    move its frame and no other EE's: the arm of that EE alone."""
+    model = robot.model
+    chains = [set(model.supports[model.frames[fid].parentJoint]) for fid in robot.ee_frame_ids]
+    out = []
+    for i, chain in enumerate(chains):
+        others = set().union(*(c for k, c in enumerate(chains) if k != i))
+        out.append(tuple(j - 2 for j in sorted(chain - others) if j >= 2))
+    return tuple(out)
 
 
 def turning_depth(sigma_of, home, target, sigma_turn, *, samples=400):
@@ -156,7 +225,9 @@ class ComputedTorqueTracker:
 
 def plan_pass(robot, *, home=None, target=None, sigma_turn=DEFAULT_SIGMA_TURN,
               period=DEFAULT_PERIOD, name=None):
-    """The :class:`SingularityPass` of a robot, turning where ``sigma_G`` reaches ``sigma_turn``.
+    """The :class:`SingularityPass` of a robot, turning where ``sigma_G`` reaches ``sigma_turn``;
+    for several EEs, the :class:`TakingTurns` of one pass per EE (see the module), each moving
+    that EE's own joints from ``home`` toward their ``target`` values.
 
     Args:
         robot: a description from :func:`ffm_dynamics.core.load_robot`.
@@ -164,7 +235,7 @@ def plan_pass(robot, *, home=None, target=None, sigma_turn=DEFAULT_SIGMA_TURN,
         target: the line's far end (n,); default all zeros (a stretched arm).
         sigma_turn: ``sigma_G`` at the turning point; the default is half the suggested
             ``sigma_c3`` (0.01) of the shipped robots, so the frozen tier is entered.
-        period: duration of one pass [s].
+        period: duration of one pass [s] (of each EE's, for several).
         name: the robot's name, to look its home up.
 
     Raises:
@@ -185,5 +256,13 @@ def plan_pass(robot, *, home=None, target=None, sigma_turn=DEFAULT_SIGMA_TURN,
                              f'joints {list(robot.joint_names)}')
     # sigma_G does not depend on the tier thresholds; any valid ones do.
     core = DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.02)
-    depth = turning_depth(core_sigma(core), home, target, sigma_turn)
-    return SingularityPass(home, target, depth, period)
+    if robot.m == 1:
+        depth = turning_depth(core_sigma(core), home, target, sigma_turn)
+        return SingularityPass(home, target, depth, period)
+    passes = []
+    for joints in own_joints(robot):
+        arm_target = home.copy()
+        arm_target[list(joints)] = target[list(joints)]
+        depth = turning_depth(core_sigma(core), home, arm_target, sigma_turn)
+        passes.append(SingularityPass(home, arm_target, depth, period))
+    return TakingTurns(tuple(passes))
