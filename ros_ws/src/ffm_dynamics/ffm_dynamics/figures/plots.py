@@ -9,7 +9,10 @@ core Ticks, from received messages or from a bag:
 - ``tier`` (T,) ``Conditioning.tier`` / ``int(Tier)``: 0 exact, 1 damped, 2 frozen;
 - ``sigma_c2``, ``sigma_c3``: thresholds in force, scalars or (T,) [units of sigma_g];
 - ``n_hat`` (T, n) unit null-space direction of J_oplus [rad/s per unit zeta] (n may be 0);
-- ``zeta`` (T,) self-motion speed z_a . v; ``joint_names`` (n,) labels of ``n_hat``.
+- ``zeta`` (T,) self-motion speed z_a . v; ``joint_names`` (n,) labels of ``n_hat``;
+- optional, for ``m`` end effectors: ``ee_sigma_held`` (T, m) each EE's held sigma_min
+  (``Conditioning.ee_sigma_held``) and ``ee_frames`` (m,) their names; for ``r`` self-motion
+  speeds, ``zeta`` may be (T, r) (n_hat stays one basis vector, the first).
 
 Figures are built with :class:`matplotlib.figure.Figure` directly (no pyplot, no display).
 """
@@ -46,8 +49,9 @@ def _tier_bands(ax, t, tier):
 
 
 def conditioning_figure(t, sigma_g, sigma_min_j, tier, sigma_c2, sigma_c3, *,
-                        title='Conditioning') -> Figure:
-    """sigma_G and sigma_min(J_oplus) over time, tier bands shaded, thresholds drawn."""
+                        title='Conditioning', ee_sigma_held=None, ee_frames=()) -> Figure:
+    """sigma_G and sigma_min(J_oplus) over time, tier bands shaded, thresholds drawn; with
+    ``ee_sigma_held`` (T, m), each EE's held sigma_min too (labelled by ``ee_frames``)."""
     t = np.asarray(t, dtype=float)
     fig = Figure(figsize=(10, 4.5), layout='constrained')
     ax = fig.add_subplot()
@@ -59,7 +63,13 @@ def conditioning_figure(t, sigma_g, sigma_min_j, tier, sigma_c2, sigma_c3, *,
                      label='sigma_c2 (exact / damped)')
     lines += ax.plot(t, np.broadcast_to(sigma_c3, t.shape), '--', color=TIER_STYLE[2][1],
                      label='sigma_c3 (damped / frozen)')
-    values = np.concatenate([np.ravel(sigma_g), np.ravel(sigma_min_j)])
+    held = np.zeros((t.size, 0)) if ee_sigma_held is None else np.asarray(
+        ee_sigma_held, dtype=float).reshape(t.size, -1)
+    for i in range(held.shape[1]):
+        name = ee_frames[i] if i < len(ee_frames) else f'EE {i}'
+        lines += ax.plot(t, held[:, i], linewidth=1.0, linestyle=(0, (1, 1 + i)),
+                         label=f'held sigma_min, {name}')
+    values = np.concatenate([np.ravel(sigma_g), np.ravel(sigma_min_j), np.ravel(held)])
     if values.size and np.all(values > 0.0):
         ax.set_yscale('log')
     ax.set_xlabel('time [s]')
@@ -90,21 +100,28 @@ def self_motion_figure(t, n_hat, zeta, joint_names, *, tier=None,
     if lines or tier is not None:
         ax_n.legend(handles=lines + (handles if tier is not None else []), loc='best',
                     fontsize='small', ncols=2)
-    ax_z.plot(t, zeta, color='k', linewidth=1.0)
-    ax_z.set_ylabel('zeta = z_a . v')
+    zeta = np.asarray(zeta, dtype=float).reshape(t.size, -1)
+    for j in range(zeta.shape[1]):
+        ax_z.plot(t, zeta[:, j], color='k' if j == 0 else None, linewidth=1.0,
+                  label=f'zeta_{j + 1}')
+    if zeta.shape[1] > 1:
+        ax_z.legend(loc='best', fontsize='small', ncols=min(zeta.shape[1], 4))
+    ax_z.set_ylabel('zeta = z_a . v' if zeta.shape[1] <= 1 else 'zeta = Z_a^T v')
     ax_z.set_xlabel('time [s]')
     return fig
 
 
 def save_plots(directory, t, sigma_g, sigma_min_j, tier, sigma_c2, sigma_c3, n_hat, zeta,
-               joint_names, *, title='') -> list:
+               joint_names, *, title='', ee_sigma_held=None, ee_frames=()) -> list:
     """Write ``conditioning.png`` and ``self_motion.png`` into ``directory``; return paths."""
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     prefix = f'{title}: ' if title else ''
     figures = {
         'conditioning.png': conditioning_figure(t, sigma_g, sigma_min_j, tier, sigma_c2,
-                                                sigma_c3, title=f'{prefix}conditioning'),
+                                                sigma_c3, title=f'{prefix}conditioning',
+                                                ee_sigma_held=ee_sigma_held,
+                                                ee_frames=ee_frames),
         'self_motion.png': self_motion_figure(t, n_hat, zeta, joint_names, tier=tier,
                                               title=f'{prefix}self-motion'),
     }

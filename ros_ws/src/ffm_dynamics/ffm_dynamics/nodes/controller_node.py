@@ -1,15 +1,17 @@
 # SPDX-License-Identifier: Apache-2.0
-"""``coordinated_controller``: base attitude and EE pose control on the published dynamics.
+"""``coordinated_controller``: base attitude and EE poses control on the published dynamics.
 
-DDS glue around :func:`ffm_dynamics.control.law.coordinated_law`. Inputs (relative names,
+DDS glue around :func:`ffm_dynamics.control.law.coordinated_law`, for the ``m`` end
+effectors of the robot (in the order of its ``ee_frames``). Inputs (relative names,
 reliable, remappable):
 
 - ``ffm_dynamics/reduced_dynamics`` and ``ffm_dynamics/self_motion``: the dynamics node's
-  outputs, paired by stamp (one tick: ``Gamma_ext = [Gamma; z_a^T]``, M_breve, C_breve, the EE
-  pose relative to the CoM, the base orientation);
+  outputs, paired by stamp (one tick: ``Gamma_ext = [Gamma; Z_a^T]``, M_breve, C_breve, mu_K,
+  each EE's pose relative to the CoM, the base orientation);
 - ``ffm_dynamics/conditioning``: the tier, for the diagnostics;
-- ``~/ee_target`` (``geometry_msgs/PoseStamped``): a new EE target relative to the CoM
-  (position in world axes [m], orientation R_we,d), also the circle's start.
+- ``~/ee_target`` (``geometry_msgs/PoseStamped``): a new target relative to the CoM for the
+  EE named by ``header.frame_id`` (one of the robot's EE frames; '' = the first): position in
+  world axes [m], orientation R_we,d; also that EE's circle start.
 
 Outputs, stamped with the tick they answer: ``joint_commands`` (``sensor_msgs/JointState``,
 efforts by joint name [N m]), ``base_command`` (``geometry_msgs/WrenchStamped``, base frame,
@@ -40,7 +42,7 @@ from ffm_dynamics.control.law import (
     energy,
     rotation_from_quaternion,
 )
-from ffm_dynamics.control.reference import circle_reference
+from ffm_dynamics.control.reference import circle_references
 from ffm_dynamics.core import Tier
 from ffm_dynamics.ros import stopping
 from ffm_dynamics.ros.params import (
@@ -75,10 +77,22 @@ def _quaternion_or_unset(value):
     return "a quaternion x y z w (4 finite numbers, not all 0), or [nan] to hold the first tick's"
 
 
-def _position_or_unset(value):
-    if is_unset_array(value) or (len(value) == 3 and all(map(math.isfinite, value))):
+def _quaternions_or_unset(value):
+    if is_unset_array(value):
         return None
-    return "3 finite numbers [m], or [nan] to hold the first tick's"
+    quaternions = [value[i:i + 4] for i in range(0, len(value), 4)]
+    if len(value) % 4 == 0 and value and all(_quaternion_or_unset(q) is None
+                                             for q in quaternions):
+        return None
+    return ('a quaternion x y z w per EE (4 m finite numbers, none all 0), or [nan] to hold '
+            "the first tick's")
+
+
+def _positions_or_unset(value):
+    if is_unset_array(value) or (value and len(value) % 3 == 0
+                                 and all(map(math.isfinite, value))):
+        return None
+    return "3 finite numbers per EE [m] (3 m), or [nan] to hold the first tick's"
 
 
 def _gain(name, default, description):
@@ -100,13 +114,14 @@ CONTROLLER_PARAMETERS = (
     Param('base_attitude_target', Type.DOUBLE_ARRAY, UNSET_ARRAY, 'base attitude target '
           "R_wb,d, quaternion x y z w; [nan] = hold the first tick's",
           rule=_quaternion_or_unset),
-    Param('ee_position_target', Type.DOUBLE_ARRAY, UNSET_ARRAY, 'EE target p_e - p_c, world '
-          "axes [m] (3); [nan] = hold the first tick's", rule=_position_or_unset),
-    Param('ee_orientation_target', Type.DOUBLE_ARRAY, UNSET_ARRAY, 'EE attitude target '
-          "R_we,d, quaternion x y z w; [nan] = hold the first tick's",
-          rule=_quaternion_or_unset),
-    Param('circle_radius', Type.DOUBLE, 0.0, 'EE circle in the world y-z plane through the '
-          'target [m]; 0 = none', range=(0.0, 10.0)),
+    Param('ee_position_target', Type.DOUBLE_ARRAY, UNSET_ARRAY, 'EE targets p_ei - p_c, world '
+          "axes [m], 3 per EE in ee_frames order (3 m); [nan] = hold the first tick's",
+          rule=_positions_or_unset),
+    Param('ee_orientation_target', Type.DOUBLE_ARRAY, UNSET_ARRAY, 'EE attitude targets '
+          "R_wei,d, quaternion x y z w per EE (4 m); [nan] = hold the first tick's",
+          rule=_quaternions_or_unset),
+    Param('circle_radius', Type.DOUBLE, 0.0, 'a circle per EE in the world y-z plane through '
+          'its target, every other EE mirrored in y [m]; 0 = none', range=(0.0, 10.0)),
     Param('circle_period', Type.DOUBLE, 4.0, 'period of the circle [s]', range=(0.01, 1.0e6)),
     Param('circle_start', Type.DOUBLE, 0.0,
           'time from the first tick to the start of the circle [s]', range=(0.0, 1.0e6)),
@@ -126,15 +141,29 @@ QOS = QoSProfile(depth=10)
 
 @dataclass(frozen=True)
 class TargetSpec:
-    """The targets given by parameters or ``~/ee_target``; None entries hold the first tick's."""
+    """The targets given by parameters or ``~/ee_target``; None entries (a whole array, or one
+    EE's row) hold the first tick's."""
 
     base_rotation: np.ndarray | None
-    ee_position: np.ndarray | None
-    ee_rotation: np.ndarray | None
+    ee_positions: list
+    """(m) entries: (3,) [m] or None."""
+    ee_rotations: list
+    """(m) entries: (3, 3) or None."""
 
 
 def _rotation_or_none(values):
     return None if is_unset_array(values) else rotation_from_quaternion(np.asarray(values))
+
+
+def _per_ee(values, width, m, name, convert):
+    """``m`` entries from a parameter of ``width`` numbers per EE ([nan]: m Nones)."""
+    if is_unset_array(values):
+        return [None] * m
+    if len(values) != width * m:
+        raise ParameterError(name, list(values), f'{width} numbers for each of the {m} end '
+                             f'effector(s), {width * m} in all, or [nan]')
+    return [convert(np.asarray(values[width * i:width * (i + 1)], dtype=float))
+            for i in range(m)]
 
 
 def _vector(v):
@@ -146,18 +175,23 @@ def _matrix(m):
 
 
 def reduced_state(reduced: ReducedDynamics, self_motion: SelfMotion) -> ReducedState:
-    """The law's input from one tick's two messages."""
+    """The law's input from one tick's two messages (``m`` from the EE poses, ``r`` from
+    ``SelfMotion.r``)."""
     gamma = _matrix(reduced.gamma)
-    z_a = np.asarray(self_motion.z_a, dtype=float)
-    gamma_ext = np.vstack((gamma, z_a[None])) if z_a.size else gamma
-    pose = reduced.ee_pose_com
-    o, b = pose.orientation, reduced.base_orientation
+    r = int(self_motion.r)
+    z_a = _matrix(self_motion.z_a).reshape(gamma.shape[1], r)
+    poses = reduced.ee_poses_com
+    b = reduced.base_orientation
     return ReducedState(
-        gamma_ext=gamma_ext, m_breve=_matrix(reduced.m_breve), c_breve=_matrix(reduced.c_breve),
-        c_c=_matrix(reduced.c_c), mu_k=self_motion.mu_k, v_c=_vector(reduced.v_c),
+        gamma_ext=np.vstack((gamma, z_a.T)), m_breve=_matrix(reduced.m_breve),
+        c_breve=_matrix(reduced.c_breve), c_c=_matrix(reduced.c_c),
+        mu_k=_matrix(self_motion.mu_k).reshape(r, r), v_c=_vector(reduced.v_c),
         w_b=_vector(reduced.w_b), nu_e_oplus=np.asarray(reduced.nu_e_oplus, dtype=float),
-        zeta=reduced.zeta, ee_position=_vector(pose.position),
-        ee_rotation=rotation_from_quaternion((o.x, o.y, o.z, o.w)),
+        zeta=np.asarray(reduced.zeta, dtype=float).reshape(r),
+        ee_positions=np.array([_vector(p.position) for p in poses]).reshape(len(poses), 3),
+        ee_rotations=np.array([rotation_from_quaternion(
+            (p.orientation.x, p.orientation.y, p.orientation.z, p.orientation.w))
+            for p in poses]).reshape(len(poses), 3, 3),
         base_rotation=rotation_from_quaternion((b.x, b.y, b.z, b.w)))
 
 
@@ -172,17 +206,19 @@ class ControllerNode(Node):
         self.feed_forward = p['feed_forward']
         self.base_torque_limit = p['base_torque_limit']
         self.circle = (p['circle_radius'], p['circle_period'], p['circle_start'])
-        position = p['ee_position_target']
+        self.ee_frames = list(robot.ee_frames)
+        m = len(self.ee_frames)
         self.spec = TargetSpec(
             _rotation_or_none(p['base_attitude_target']),
-            None if is_unset_array(position) else np.asarray(position),
-            _rotation_or_none(p['ee_orientation_target']))
+            _per_ee(p['ee_position_target'], 3, m, 'ee_position_target', lambda x: x),
+            _per_ee(p['ee_orientation_target'], 4, m, 'ee_orientation_target',
+                    rotation_from_quaternion))
         self.effort_limit = np.asarray(robot.model.effortLimit[6:], dtype=float)
         self.joint_names = list(robot.joint_names)
         self.base_frame = robot.base_frame
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self.target = None  # (base R, ee p, ee R) in force, fixed on the first tick
+        self.target = None  # (base R, EE p (m, 3), EE R (m, 3, 3)) fixed on the first tick
         self.first_stamp_ns = None
         self.tier = None
         self.counts = Counter()
@@ -205,8 +241,9 @@ class ControllerNode(Node):
                                  self._on_conditioning, QOS)
         self.create_subscription(PoseStamped, '~/ee_target', self._on_target, QOS)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
-        self.get_logger().info(f'{robot.source}: gains {self.gains}, feed-forward '
-                               f'{self.feed_forward}, circle {self.circle}')
+        self.get_logger().info(f'{robot.source}: end effectors {self.ee_frames}, gains '
+                               f'{self.gains}, feed-forward {self.feed_forward}, circle '
+                               f'{self.circle}')
 
     def _on_set_parameters(self, parameters):
         verdict = check_changes(CONTROLLER_NODE_PARAMETERS, parameters)
@@ -223,15 +260,23 @@ class ControllerNode(Node):
     def _on_target(self, msg: PoseStamped):
         o, position = msg.pose.orientation, _vector(msg.pose.position)
         quat = np.array((o.x, o.y, o.z, o.w))
+        frame = msg.header.frame_id or self.ee_frames[0]
+        if frame not in self.ee_frames:
+            self.counts['target_refused'] += 1
+            self.get_logger().warning(f'ee_target refused: frame_id {frame!r} is not one of '
+                                      f'the end effectors {self.ee_frames}')
+            return
         if not (np.isfinite(position).all() and np.isfinite(quat).all()
                 and np.linalg.norm(quat) > 0.0):
             self.counts['target_refused'] += 1
             self.get_logger().warning(f'ee_target refused: not finite or a zero quaternion: '
                                       f'{position.tolist()} {quat.tolist()}')
             return
-        self.spec = TargetSpec(self.spec.base_rotation, position, rotation_from_quaternion(quat))
+        i = self.ee_frames.index(frame)
+        rotation = rotation_from_quaternion(quat)
+        self.spec.ee_positions[i], self.spec.ee_rotations[i] = position, rotation
         if self.target is not None:
-            self.target = (self.target[0], position, self.spec.ee_rotation)
+            self.target[1][i], self.target[2][i] = position, rotation
         self.counts['targets'] += 1
 
     def _on_half(self, which, msg):
@@ -255,16 +300,25 @@ class ControllerNode(Node):
             self.first_stamp_ns = stamp_ns
             self.target = (
                 state.base_rotation if spec.base_rotation is None else spec.base_rotation,
-                state.ee_position if spec.ee_position is None else spec.ee_position,
-                state.ee_rotation if spec.ee_rotation is None else spec.ee_rotation)
-        base_rotation, start, ee_rotation = self.target
+                np.array([state.ee_positions[i] if p is None else p
+                          for i, p in enumerate(spec.ee_positions)]),
+                np.array([state.ee_rotations[i] if r is None else r
+                          for i, r in enumerate(spec.ee_rotations)]))
+        base_rotation, starts, ee_rotations = self.target
         radius, period, begin = self.circle
         t = (stamp_ns - self.first_stamp_ns) * 1e-9 - begin
-        position, velocity, acceleration = circle_reference(start, radius, period, t)
-        return Target(base_rotation, position, ee_rotation, velocity, acceleration)
+        positions, velocities, accelerations = circle_references(starts, radius, period, t)
+        return Target(base_rotation, positions, ee_rotations, velocities, accelerations)
 
     def _control(self, reduced, self_motion, stamp_ns):
         state = reduced_state(reduced, self_motion)
+        if state.m != len(self.ee_frames):
+            self.counts['wrong_ee_count'] += 1
+            self.get_logger().error(
+                f'a tick with {state.m} end effector(s), the controller has '
+                f'{len(self.ee_frames)} {self.ee_frames}: no command (same robot parameters '
+                'as the dynamics node?)', throttle_duration_sec=5.0)
+            return
         target = self._current_target(state, stamp_ns)
         frozen = bool(self_motion.frozen)
         command = coordinated_law(state, target, self.gains,
@@ -293,8 +347,8 @@ class ControllerNode(Node):
     def _publish_state(self, command, state, target, frozen, stamp):
         msg = self._state_msg
         msg.header.stamp = stamp
-        msg.position_error = command.position_error.tolist()
-        msg.orientation_error = command.orientation_error.tolist()
+        msg.position_error = command.position_error.ravel().tolist()
+        msg.orientation_error = command.orientation_error.ravel().tolist()
         msg.base_error = command.base_error.tolist()
         f = msg.base_force
         f.x, f.y, f.z = command.u[:3].tolist()
@@ -314,17 +368,20 @@ class ControllerNode(Node):
                   ('clipped_ticks', str(self.counts['clipped_ticks'])),
                   ('frozen_ticks', str(self.counts['frozen_ticks'])),
                   ('unpaired', str(self.counts['unpaired'])),
+                  ('wrong_ee_count', str(self.counts['wrong_ee_count'])),
                   ('targets', str(self.counts['targets'])),
                   ('target_refused', str(self.counts['target_refused']))]
         command = self.last
         if command is None:
             level, message = DiagnosticStatus.WARN, 'no tick of the dynamics node yet'
         else:
-            angle = 2.0 * math.asin(min(1.0, float(np.linalg.norm(command.orientation_error))))
             base = 2.0 * math.asin(min(1.0, float(np.linalg.norm(command.base_error))))
-            values += [('ee_position_error_m', f'{np.linalg.norm(command.position_error):.3g}'),
-                       ('ee_orientation_error_rad', f'{angle:.3g}'),
-                       ('base_attitude_error_rad', f'{base:.3g}')]
+            for frame, dp, eps in zip(self.ee_frames, command.position_error,
+                                      command.orientation_error):
+                angle = 2.0 * math.asin(min(1.0, float(np.linalg.norm(eps))))
+                values += [(f'{frame}_position_error_m', f'{np.linalg.norm(dp):.3g}'),
+                           (f'{frame}_orientation_error_rad', f'{angle:.3g}')]
+            values.append(('base_attitude_error_rad', f'{base:.3g}'))
             if self.largest_base_force > BASE_FORCE_TOLERANCE:
                 level = DiagnosticStatus.ERROR
                 message = (f'base force of the law {self.largest_base_force:.3g} N is not zero'
