@@ -9,6 +9,7 @@ element. Generalized vectors are ordered ``[base linear (3), base angular (3), a
 
 import numpy as np
 import pinocchio as pin
+from geometry_msgs.msg import Pose
 
 from ffm_dynamics.ros.stamps import doubles
 from ffm_dynamics_msgs.msg import Conditioning, Matrix, ReducedDynamics, SelfMotion
@@ -33,6 +34,11 @@ def new_outputs(joint_names, base_frame: str, world_frame: str):
     return conditioning, self_motion, reduced
 
 
+def _fill_matrix(msg: Matrix, values: np.ndarray):
+    msg.rows, msg.cols = values.shape
+    msg.data = doubles(values)
+
+
 def fill_conditioning(msg: Conditioning, tick, stamp) -> Conditioning:
     """Copy a core ``Tick``'s conditioning fields into ``msg``."""
     msg.header.stamp = stamp
@@ -45,24 +51,26 @@ def fill_conditioning(msg: Conditioning, tick, stamp) -> Conditioning:
     msg.sigma_c2 = tick.sigma_c2
     msg.sigma_c3 = tick.sigma_c3
     msg.ticks_in_tier = min(tick.ticks_in_tier, 0xFFFFFFFF)
+    msg.ee_frames = list(tick.ee_frames)
+    msg.ee_sigma_block = doubles(tick.ee_sigma_block)
+    msg.ee_sigma_held = doubles(tick.ee_sigma_held)
+    msg.limiting_ee = int(tick.limiting_ee)
     return msg
 
 
 def fill_self_motion(msg: SelfMotion, tick, stamp) -> SelfMotion:
-    """Copy a core ``Tick``'s self-motion fields into ``msg`` (arrays empty for n = 6)."""
+    """Copy a core ``Tick``'s self-motion fields into ``msg`` (matrices of r columns, none
+    for r = 0)."""
     msg.header.stamp = stamp
-    msg.n_hat = doubles(tick.n_hat)
-    msg.k_hat = doubles(tick.k_hat)
-    msg.z_a = doubles(tick.z_a)
-    msg.mu_k = tick.mu_k
+    msg.r = tick.r
+    _fill_matrix(msg.n_hat, tick.n_basis)
+    _fill_matrix(msg.k_hat, tick.k_basis)
+    _fill_matrix(msg.z_a, tick.z_basis)
+    _fill_matrix(msg.mu_k, tick.mu_k_matrix)
+    msg.zeta = doubles(tick.zetas)
     msg.frozen = tick.frozen
-    msg.ruler_alignment = tick.ruler_alignment
+    msg.ruler_alignment = tick.ruler_sigma_min
     return msg
-
-
-def _fill_matrix(msg: Matrix, values: np.ndarray):
-    msg.rows, msg.cols = values.shape
-    msg.data = doubles(values)
 
 
 def _quaternion_xyzw(rotation: np.ndarray) -> list:
@@ -84,14 +92,18 @@ def fill_reduced_dynamics(msg: ReducedDynamics, tick, stamp, q_base: np.ndarray,
     msg.mass = tick.mass
     msg.v_c.x, msg.v_c.y, msg.v_c.z = tick.v_c.tolist()
     msg.w_b.x, msg.w_b.y, msg.w_b.z = v_base[3:6].tolist()
-    position, orientation = msg.ee_pose_com.position, msg.ee_pose_com.orientation
-    position.x, position.y, position.z = tick.ee_position_com.tolist()
-    orientation.x, orientation.y, orientation.z, orientation.w = _quaternion_xyzw(
-        tick.ee_rotation)
+    poses = []
+    for p_ce, r_we in zip(tick.ee_positions_com, tick.ee_rotations):
+        pose = Pose()
+        pose.position.x, pose.position.y, pose.position.z = p_ce.tolist()
+        q = pose.orientation
+        q.x, q.y, q.z, q.w = _quaternion_xyzw(r_we)
+        poses.append(pose)
+    msg.ee_poses_com = poses
     base_q = msg.base_orientation
     base_q.x, base_q.y, base_q.z, base_q.w = q_base[3:7].tolist()
-    msg.nu_e_oplus = tick.nu_e_oplus
-    msg.zeta = tick.zeta
+    msg.nu_e_oplus = doubles(tick.nu_e_oplus)
+    msg.zeta = doubles(tick.zetas)
     _fill_matrix(msg.gamma, tick.gamma)
     _fill_matrix(msg.gamma_dot, tick.gamma_ext_dot)
     _fill_matrix(msg.m_hat, tick.m_hat)

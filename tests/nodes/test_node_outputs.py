@@ -41,16 +41,23 @@ def _assert_outputs_equal(out, tick):
         assert getattr(c, field) == pytest.approx(getattr(tick, field), rel=TOL, abs=TOL), field
     assert c.tier == int(tick.tier)
     assert c.ticks_in_tier == tick.ticks_in_tier
-    np.testing.assert_allclose(s.n_hat, tick.n_hat, rtol=TOL, atol=TOL)
-    np.testing.assert_allclose(s.k_hat, tick.k_hat, rtol=TOL, atol=TOL)
-    np.testing.assert_allclose(s.z_a, tick.z_a, rtol=TOL, atol=TOL)
+    assert list(c.ee_frames) == list(tick.ee_frames)
+    np.testing.assert_allclose(c.ee_sigma_block, tick.ee_sigma_block, rtol=TOL, atol=TOL)
+    np.testing.assert_allclose(c.ee_sigma_held, tick.ee_sigma_held, rtol=TOL, atol=TOL)
+    assert c.limiting_ee == tick.limiting_ee
+    assert s.r == tick.r
+    for field, value in (("n_hat", tick.n_basis), ("k_hat", tick.k_basis),
+                         ("z_a", tick.z_basis), ("mu_k", tick.mu_k_matrix)):
+        assert (getattr(s, field).rows, getattr(s, field).cols) == value.shape, field
+        np.testing.assert_allclose(_matrix(getattr(s, field)), value, rtol=TOL, atol=TOL,
+                                   err_msg=field)
+    np.testing.assert_allclose(s.zeta, tick.zetas, rtol=TOL, atol=TOL)
     assert s.frozen == tick.frozen
-    assert s.mu_k == pytest.approx(tick.mu_k, rel=TOL)
-    assert s.ruler_alignment == pytest.approx(tick.ruler_alignment, rel=TOL)
+    assert s.ruler_alignment == pytest.approx(tick.ruler_sigma_min, rel=TOL)
     assert r.mass == pytest.approx(tick.mass, rel=TOL)
     np.testing.assert_allclose([r.v_c.x, r.v_c.y, r.v_c.z], tick.v_c, rtol=TOL, atol=TOL)
     np.testing.assert_allclose(r.nu_e_oplus, tick.nu_e_oplus, rtol=TOL, atol=TOL)
-    assert r.zeta == pytest.approx(tick.zeta, rel=TOL, abs=TOL)
+    np.testing.assert_allclose(r.zeta, tick.zetas, rtol=TOL, atol=TOL)
     for field, value in (("gamma", tick.gamma), ("gamma_dot", tick.gamma_ext_dot),
                          ("m_hat", tick.m_hat), ("c_hat", tick.c_hat),
                          ("m_breve", tick.m_breve), ("c_breve", tick.c_breve),
@@ -62,12 +69,14 @@ def _assert_outputs_equal(out, tick):
         np.testing.assert_allclose(_matrix(getattr(r, field)), value, rtol=TOL,
                                    atol=TOL * scale, err_msg=field)
     assert r.decoupling_residual == pytest.approx(tick.decoupling_residual, rel=TOL, abs=TOL)
-    position, orientation = r.ee_pose_com.position, r.ee_pose_com.orientation
-    np.testing.assert_allclose([position.x, position.y, position.z], tick.ee_position_com,
-                               rtol=TOL, atol=TOL)
-    rotation = pin.Quaternion(orientation.w, orientation.x, orientation.y,
-                              orientation.z).toRotationMatrix()
-    np.testing.assert_allclose(rotation, tick.ee_rotation, atol=TOL)
+    assert len(r.ee_poses_com) == len(tick.ee_frames)
+    for pose, p_ce, r_we in zip(r.ee_poses_com, tick.ee_positions_com, tick.ee_rotations):
+        position, orientation = pose.position, pose.orientation
+        np.testing.assert_allclose([position.x, position.y, position.z], p_ce, rtol=TOL,
+                                   atol=TOL)
+        rotation = pin.Quaternion(orientation.w, orientation.x, orientation.y,
+                                  orientation.z).toRotationMatrix()
+        np.testing.assert_allclose(rotation, r_we, atol=TOL)
 
 
 def _assert_base_is_the_input(reduced, q, v):
@@ -106,7 +115,8 @@ def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
 
 
 def test_six_joint_arm_outputs_over_dds():
-    """For n = 6, the self-motion arrays go out empty, everything else as the core's tick."""
+    """For r = 0, the self-motion matrices go out with no column, everything else as the
+    core's tick."""
     robot, core = _config_core("ur5")
     probe_q = np.array([0, 0, 0, 0, 0, 0, 1, 0, -1.5, 1.5, 0, 0.8, 0], dtype=float)
     driver = NodeDriver("-p", "robot:=ur5", probe=(robot.joint_names, probe_q, np.zeros(12)))
@@ -121,9 +131,46 @@ def test_six_joint_arm_outputs_over_dds():
             _assert_outputs_equal(out, core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:],
                                                                  v[6:])))
             s = out["self_motion"]
-            assert len(s.n_hat) == len(s.k_hat) == len(s.z_a) == 0
+            assert s.r == 0 and len(s.n_hat.data) == len(s.k_hat.data) == len(s.z_a.data) == 0
             assert list(s.joint_names) == list(robot.joint_names)
             assert out["conditioning"].header.frame_id == robot.base_frame
+    finally:
+        driver.close()
+
+
+def test_two_arm_outputs_over_dds():
+    """Baxter (m = 2 EEs, n = 14, r = 2) by name: the node answers with the core's tick, the
+    EEs in the order of its default ee_frames, in more than one tier (thresholds set between
+    the states' sigma_G values, the node given the same)."""
+    robot, core = _config_core("baxter")
+    states = random_states(robot.model, 6, seed=9)
+    sigmas = [DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01,
+                           lambda_j=0.01).step(q, v).sigma_g for q, v in states]
+    # Between the path's sigma_G values: some ticks exact, some damped, some frozen.
+    low, mid, high = np.quantile(sigmas, [0.2, 0.5, 0.8])
+    thresholds = {"sigma_c2": float(high), "sigma_c3": float(mid), "lambda_j": float(low)}
+    core.set_thresholds(**thresholds)
+    probe_q, probe_v = states[0]
+    driver = NodeDriver("-p", "robot:=baxter",
+                        *sum((["-p", f"{k}:={v!r}"] for k, v in thresholds.items()), []),
+                        probe=(robot.joint_names, probe_q, probe_v))
+    tiers = set()
+    try:
+        for k, (q, v) in enumerate(states):
+            ns = T0 + k * DT
+            driver.base(odometry(q, v, ns, child=robot.base_frame))
+            out = driver.tick(joint_state(robot.joint_names, q, v, ns))
+            if k == 0:
+                for _ in range(driver.probe_answers()):
+                    core.step(probe_q, probe_v)
+            tick = core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
+            _assert_outputs_equal(out, tick)
+            _assert_base_is_the_input(out["reduced_dynamics"], q, v)
+            tiers.add(tick.tier)
+        c = out["conditioning"]
+        assert list(c.ee_frames) == ["left_gripper", "right_gripper"]
+        assert out["self_motion"].r == 2
+        assert len(tiers) > 1
     finally:
         driver.close()
 

@@ -9,7 +9,12 @@ from builtin_interfaces.msg import Time
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
-from ffm_dynamics.ros.markers import SELF_MOTION_SECONDS, TIER_COLOURS, Elbow, build_markers
+from ffm_dynamics.ros.markers import (
+    SELF_MOTION_SECONDS,
+    TIER_COLOURS,
+    SelfMotionPoints,
+    build_markers,
+)
 from helpers.node_driver import PROBE_Q, PROBE_V, NodeDriver
 from helpers.robot_io import random_states
 
@@ -18,9 +23,24 @@ from helpers.robot_io import random_states
 TOL = 1e-12
 
 
-def _robot():
-    return load_robot("panda", base_mass=100.0, base_com=[0.05, 0.0, 0.0],
+def _robot(name="panda"):
+    return load_robot(name, base_mass=100.0, base_com=[0.05, 0.0, 0.0],
                       base_inertia=[10.0, 11.0, 12.0])
+
+
+# One EE with r = 1, two EEs with r = 2 (baxter), two with r = 3 (tiago_pro, its lift kept).
+ROBOTS = ["panda", "baxter", "tiago_pro"]
+_ROBOTS = {}
+
+
+def _loaded(name):
+    if name not in _ROBOTS:
+        _ROBOTS[name] = _robot(name)
+    return _ROBOTS[name]
+
+
+def _core(robot):
+    return DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"])
 
 
 def _by_id(markers):
@@ -35,10 +55,11 @@ def _position(p):
     return np.array([p.x, p.y, p.z])
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_com_the_ee_and_v_c_are_where_pinocchio_puts_them_in_the_world(seed):
-    robot = _robot()
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"])
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_com_the_ees_and_v_c_are_where_pinocchio_puts_them_in_the_world(name, seed):
+    robot = _loaded(name)
+    core = _core(robot)
     (q, v), = random_states(robot.model, 1, seed)
     tick = core.step(q, v)
     markers = _by_id(build_markers(tick, q[0:3], q[3:7], "odom", Time(sec=7)))
@@ -51,78 +72,88 @@ def test_the_com_the_ee_and_v_c_are_where_pinocchio_puts_them_in_the_world(seed)
     assert arrow.type == Marker.ARROW
     assert np.allclose(_position(arrow.points[0]), p_c, rtol=0, atol=TOL)
     assert np.allclose(_position(arrow.points[1]) - p_c, data.vcom[0], rtol=0, atol=TOL)
-    p_e = data.oMf[robot.ee_frame_id].translation
-    assert np.allclose(_position(markers[2].pose.position), p_e, rtol=0, atol=TOL)
+    for ee, frame_id in enumerate(robot.ee_frame_ids):
+        p_e = data.oMf[frame_id].translation
+        assert np.allclose(_position(markers[2 + 2 * ee].pose.position), p_e, rtol=0, atol=TOL)
+        assert markers[3 + 2 * ee].type == Marker.TEXT_VIEW_FACING
     assert all(m.header.frame_id == "odom" and m.header.stamp.sec == 7
                for m in markers.values())
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_ellipsoid_is_the_image_of_unit_joint_speeds_under_j_oplus(seed):
-    robot = _robot()
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"])
-    (q, v), = random_states(robot.model, 1, seed)
-    tick = core.step(q, v)
-    ellipsoid = _by_id(build_markers(tick, q[0:3], q[3:7], "world", Time()))[2]
-    data = robot.model.createData()
-    pin.framesForwardKinematics(robot.model, data, q)
-    r_we = data.oMf[robot.ee_frame_id].rotation
-    axes = _rotation(ellipsoid.pose.orientation)
-    radii = np.array([ellipsoid.scale.x, ellipsoid.scale.y, ellipsoid.scale.z]) / 2.0
-    # The ellipsoid {J_lin qdot : |qdot| <= 1} in world axes is {x : x^T (A A^T)^-1 x <= 1},
-    # A = R_we J_lin: its shape matrix A A^T is axes diag(radii^2) axes^T.
-    a = r_we.dot(tick.j_oplus[:3])
-    np.testing.assert_allclose(axes.dot(np.diag(radii ** 2)).dot(axes.T), a.dot(a.T),
-                               rtol=0, atol=TOL)
-    # Each axis is stretched by its radius: |A^T axis_i| = radius_i.
-    np.testing.assert_allclose(np.linalg.norm(a.T.dot(axes), axis=0), radii, rtol=0, atol=TOL)
-    assert np.isclose(np.linalg.det(axes), 1.0)
-
-
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_the_self_motion_arrow_is_where_the_elbow_goes_under_k_hat(seed):
-    """The arrow starts at the elbow joint's origin (Pinocchio's forward kinematics) and
-    points along d/dt of that origin under k_hat: a central difference through
-    pin.integrate(q, +-h k_hat), whose error (h^2 times the third derivative, ~1e-10 m/s)
-    sets the tolerance."""
-    robot = _robot()
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("name", ROBOTS)
+def test_each_ellipsoid_is_the_image_of_unit_joint_speeds_under_its_block(name, seed):
+    """EE i's ellipsoid against Pinocchio: the linear rows of d/dt (p_ei - p_c) in EE axes
+    for unit joint speeds, from Pinocchio's frame and CoM Jacobians (base held still: the
+    joint columns of Gamma's EE rows, which are J_oplus's)."""
+    robot = _loaded(name)
     model = robot.model
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"])
     (q, v), = random_states(model, 1, seed)
-    tick = core.step(q, v)
-    elbow = Elbow(model)
-    markers = _by_id(build_markers(tick, q[0:3], q[3:7], "world", Time(),
-                                   elbow.motion(q, tick.k_hat)))
-    arrow = markers[4]
+    tick = _core(robot).step(q, v)
+    markers = _by_id(build_markers(tick, q[0:3], q[3:7], "world", Time()))
+    data = model.createData()
+    pin.computeJointJacobians(model, data, q)
+    pin.framesForwardKinematics(model, data, q)
+    j_com = pin.jacobianCenterOfMass(model, data, q)
+    for ee, frame_id in enumerate(robot.ee_frame_ids):
+        ellipsoid = markers[2 + 2 * ee]
+        j_e = pin.getFrameJacobian(model, data, frame_id, pin.LOCAL_WORLD_ALIGNED)[:3]
+        # World-axis velocity of p_ei - p_c per unit joint speed, the base held.
+        a = (j_e - j_com)[:, 6:]
+        axes = _rotation(ellipsoid.pose.orientation)
+        radii = np.array([ellipsoid.scale.x, ellipsoid.scale.y, ellipsoid.scale.z]) / 2.0
+        # The ellipsoid {A qdot : |qdot| <= 1} in world axes is {x : x^T (A A^T)^-1 x <= 1}:
+        # its shape matrix A A^T is axes diag(radii^2) axes^T. Pinocchio's Jacobians against
+        # the core's: O(1) entries, round-off of a few ulps times n.
+        np.testing.assert_allclose(axes.dot(np.diag(radii ** 2)).dot(axes.T), a.dot(a.T),
+                                   rtol=0, atol=1e-11)
+        # Each axis is stretched by its radius: |A^T axis_i| = radius_i.
+        np.testing.assert_allclose(np.linalg.norm(a.T.dot(axes), axis=0), radii, rtol=0,
+                                   atol=1e-11)
+        assert np.isclose(np.linalg.det(axes), 1.0)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+@pytest.mark.parametrize("name", ROBOTS)
+def test_the_self_motion_arrows_are_where_the_arm_goes_fastest_under_each_basis_vector(
+        name, seed):
+    """Arrow k starts at the origin of an arm joint (Pinocchio's forward kinematics) and
+    points along d/dt of that origin under K_hat[:, k]: central differences through
+    pin.integrate(q, +-h K_hat[:, k]), whose error (h^2 times the third derivative, ~1e-10
+    m/s) sets the tolerance; no other joint origin moves faster (by the same differences,
+    with that tolerance). One arrow per basis vector, at most three."""
+    robot = _loaded(name)
+    model = robot.model
+    (q, v), = random_states(model, 1, seed)
+    tick = _core(robot).step(q, v)
+    points = SelfMotionPoints(robot).motion(q, tick.k_basis)
+    markers = _by_id(build_markers(tick, q[0:3], q[3:7], "world", Time(), points))
+    m = robot.m
+    arrows = [markers[i] for i in sorted(markers) if i >= 2 + 2 * m]
+    assert len(arrows) == len(points) == min(robot.r, 3)
     data = model.createData()
 
-    def origin(config):
+    def origins(config):
         pin.forwardKinematics(model, data, config)
-        return data.oMi[elbow.joint_id].translation.copy()
+        return np.array([data.oMi[j].translation for j in range(2, model.njoints)])
     h = 1e-5
-    velocity = (origin(pin.integrate(model, q, h * tick.k_hat))
-                - origin(pin.integrate(model, q, -h * tick.k_hat))) / (2 * h)
-    assert model.names[elbow.joint_id] == "panda_joint4"
-    assert np.allclose(_position(arrow.points[0]), origin(q), rtol=0, atol=TOL)
-    drawn = (_position(arrow.points[1]) - _position(arrow.points[0])) / SELF_MOTION_SECONDS
-    assert np.allclose(drawn, velocity, rtol=0, atol=1e-8)
-    assert np.linalg.norm(velocity) > 1e-3  # the elbow does move under the self-motion
+    for k, (arrow, (joint, _, _)) in enumerate(zip(arrows, points)):
+        step = h * tick.k_basis[:, k]
+        velocities = (origins(pin.integrate(model, q, step))
+                      - origins(pin.integrate(model, q, -step))) / (2 * h)
+        index = model.getJointId(joint) - 2
+        assert np.allclose(_position(arrow.points[0]), origins(q)[index], rtol=0, atol=TOL)
+        drawn = (_position(arrow.points[1]) - _position(arrow.points[0])) / SELF_MOTION_SECONDS
+        assert np.allclose(drawn, velocities[index], rtol=0, atol=1e-8)
+        assert np.linalg.norm(velocities, axis=1).max() <= np.linalg.norm(drawn) + 1e-8
+        assert np.linalg.norm(drawn) > 1e-3  # the arm does move under the self-motion
 
 
-def test_a_six_joint_arm_has_no_self_motion_arrow():
-    robot = load_robot("ur5")
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["ur5"])
-    (q, v), = random_states(robot.model, 1, 0)
-    tick = core.step(q, v)
-    markers = build_markers(tick, q[0:3], q[3:7], "world", Time(),
-                            Elbow(robot.model).motion(q, np.zeros(robot.model.nv)))
-    assert [m.id for m in markers.markers] == [0, 1, 2, 3]
-
-
-def test_the_colour_follows_the_tier():
-    robot = _robot()
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"])
-    q, v = PROBE_Q, PROBE_V
+@pytest.mark.parametrize("name", ["panda", "baxter"])
+def test_the_colour_follows_the_tier(name):
+    robot = _loaded(name)
+    core = _core(robot)
+    (q, v), = random_states(robot.model, 1, 4) if name != "panda" else [(PROBE_Q, PROBE_V)]
     sigma = core.step(q, v).sigma_g
     seen = {}
     # Thresholds around the same sigma_G give each tier in turn (frozen needs an earlier tick).
@@ -131,9 +162,15 @@ def test_the_colour_follows_the_tier():
         core.set_thresholds(sigma_c2=sigma_c2, sigma_c3=sigma_c3)
         tick = core.step(q, v)
         markers = _by_id(build_markers(tick, q[0:3], q[3:7], "world", Time()))
-        colour = markers[2].color
-        seen[tick.tier] = (colour.r, colour.g, colour.b, colour.a)
-        assert tick.tier.name in markers[3].text
+        colours = {(c.r, c.g, c.b, c.a) for c in
+                   (markers[2 + 2 * ee].color for ee in range(robot.m))}
+        assert len(colours) == 1  # one tier for the whole robot
+        seen[tick.tier] = colours.pop()
+        # The tier is written above the limiting EE, each EE's held sigma with several.
+        assert tick.tier.name in markers[3 + 2 * tick.limiting_ee].text
+        if robot.m > 1:
+            for ee, frame in enumerate(robot.ee_frames):
+                assert f"{frame} held {tick.ee_sigma_held[ee]:.4g}" in markers[3 + 2 * ee].text
     assert seen == {tier: pytest.approx(rgba) for tier, rgba in TIER_COLOURS.items()}
     assert set(seen) == set(Tier)
 

@@ -12,6 +12,7 @@ import pytest
 import yaml
 from rclpy.parameter import Parameter
 
+from ffm_dynamics.core.robot import TIP_RULE, example_urdf
 from ffm_dynamics.nodes.controller_node import CONTROLLER_NODE_PARAMETERS
 from ffm_dynamics.nodes.param_tables import TABLES
 from ffm_dynamics.ros.params import (
@@ -20,7 +21,9 @@ from ffm_dynamics.ros.params import (
     ParameterError,
     check,
     check_changes,
+    ee_frames_origin,
     markdown,
+    name_defaults_apply,
     robot_from_values,
     values_from_file,
 )
@@ -159,7 +162,7 @@ def test_locked_joints_sentinels(locked, arm_joints):
 
 
 @pytest.mark.parametrize("name, value", [
-    ("ee_frame", "no_such_frame"), ("locked_joints", ("no_such_joint",)),
+    ("ee_frames", ("no_such_frame",)), ("locked_joints", ("no_such_joint",)),
     ("urdf_path", "/nonexistent.urdf"), ("robot_description", "<robot"),
     ("base_inertia", (1.0, 2.0, 3.0, 4.0, 5.0, 6.0, 7.0, 8.0, 9.0))])
 def test_a_robot_the_core_cannot_build_is_refused_naming_the_parameter(name, value):
@@ -168,3 +171,39 @@ def test_a_robot_the_core_cannot_build_is_refused_naming_the_parameter(name, val
     with pytest.raises(ParameterError) as info:
         robot_from_values(values)
     assert info.value.name == name
+
+
+def _defaults(**changes):
+    values = {spec.name: spec.default for spec in DYNAMICS_NODE_PARAMETERS}
+    values.update(changes)
+    return values
+
+
+def test_a_robot_s_name_defaults_apply_only_to_that_robot():
+    """With ``robot`` left at panda, a description received of another robot locks none of
+    the panda's fingers and takes the tip of its chain; a description of the panda (its URDF
+    robot name) takes the panda's defaults, as the simulator's does."""
+    values = _defaults()
+    xarm7 = robot_from_values(values, example_urdf("xarm7").read_text())
+    assert xarm7.ee_frames == ("link_eef",) and xarm7.n == 7
+    assert not name_defaults_apply(values, example_urdf("xarm7").read_text())
+    assert ee_frames_origin(values, example_urdf("xarm7").read_text()) == TIP_RULE
+    panda = robot_from_values(values, example_urdf("panda").read_text())
+    assert panda.ee_frames == ("panda_hand_tcp",) and panda.n == 7
+    assert ee_frames_origin(values) == "the defaults of robot 'panda'"
+    baxter = robot_from_values(_defaults(robot="baxter"), example_urdf("baxter").read_text())
+    assert baxter.ee_frames == ("left_gripper", "right_gripper") and baxter.n == 14
+
+
+def test_where_the_tips_do_not_decide_one_line_lists_the_candidates():
+    """The ur5's last link carries two frames side by side (ee_link, tool0); the panda's
+    unlocked fingers make two tips that seven joints cannot serve."""
+    for urdf, words in ((example_urdf("ur5"), ("candidate frames: ee_link, tool0",)),
+                        (example_urdf("panda"), ("2 tips", "need 12 arm joints", "has 9"))):
+        with pytest.raises(ParameterError) as info:
+            robot_from_values(_defaults(urdf_path=str(urdf)))
+        assert info.value.name == "ee_frames"
+        assert all(w in str(info.value) for w in words) and "\n" not in str(info.value)
+    picked = robot_from_values(_defaults(urdf_path=str(example_urdf("ur5")),
+                                         ee_frames=("tool0",)))
+    assert picked.ee_frames == ("tool0",)

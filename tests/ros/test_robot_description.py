@@ -15,11 +15,11 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from std_msgs.msg import String  # noqa: E402
 from visualization_msgs.msg import MarkerArray  # noqa: E402
 
-from ffm_dynamics.core import load_robot  # noqa: E402
+from ffm_dynamics.core import DynamicsCore, load_robot  # noqa: E402
 from ffm_dynamics.core.robot import example_urdf  # noqa: E402
 from ffm_dynamics.ros.robot_description import ROBOT_DESCRIPTION_QOS  # noqa: E402
 from ffm_dynamics.runtime.description_intake import DescriptionIntake, DescriptionStatus  # noqa: E402
-from ffm_dynamics_msgs.msg import Conditioning  # noqa: E402
+from ffm_dynamics_msgs.msg import Conditioning, SelfMotion  # noqa: E402
 from helpers.listener import Listener  # noqa: E402
 from helpers.node_driver import RELIABLE, dynamics_node_command  # noqa: E402
 from helpers.processes import Process, python_module  # noqa: E402
@@ -152,3 +152,59 @@ def test_the_simulator_publishes_the_description_it_simulates_latched():
         listener.close()
         assert sim.stop(timeout=20.0) == 0, sim.output
     assert published == XARM7
+
+
+# A user's own arm: the xarm7 under another robot name, its wrist roll (joint7) continuous.
+USER_ARM = XARM7.replace('<robot name="UF_ROBOT"', '<robot name="my_arm"').replace(
+    '<joint name="joint7" type="revolute">', '<joint name="joint7" type="continuous">')
+
+
+def test_a_user_urdf_takes_no_name_defaults_and_a_continuous_joint_is_its_angle():
+    """The usual flow beside robot_state_publisher: a user's URDF on the topic and no other
+    parameter (``robot`` left at panda). The panda's defaults (its finger joints) do not
+    apply to another robot: no joint is locked, the EE frame is the one tip of the arm's
+    chain, logged at start-up; the continuous joint's JointState position is its angle
+    (here past pi). Outputs against a core built here from the same URDF, at the first tick
+    of a state sent unchanged (1e-12: the same float64 computation in two processes)."""
+    assert 'type="continuous"' in USER_ARM and 'name="my_arm"' in USER_ARM
+    topic = f"/test_user_description_{os.getpid()}"
+    node = Process(dynamics_node_command("-p", f"robot_description_topic:={topic}"))
+    listener = Listener(f"ffm_user_description_{os.getpid()}")
+    robot = load_robot(urdf_string=USER_ARM, base_mass=100.0, base_com=[0.0, 0.0, 0.0],
+                       base_inertia=[10.0, 10.0, 10.0])  # as config/ffm_dynamics.yaml
+    assert robot.ee_frames == ("link_eef",) and robot.continuous_joints == (6,)
+    q = np.concatenate(([0.1, -0.2, 0.3, 0.0, 0.0, 0.0, 1.0],
+                        [0.2, -0.5, 0.1, 0.6, -0.2, 1.1, 4.0]))
+    v = np.linspace(-0.3, 0.4, 13)
+    try:
+        listener.subscribe("/ffm_dynamics/conditioning", Conditioning)
+        listener.subscribe("/ffm_dynamics/self_motion", SelfMotion)
+        joints = listener.publisher("joint_states", JointState, RELIABLE)
+        base = listener.publisher("base_state", Odometry, RELIABLE)
+        description = listener.publisher(topic, String, ROBOT_DESCRIPTION_QOS)
+        listener.wait_for_subscribers(joints, timeout=60.0)
+        listener.wait_for_subscribers(base, timeout=60.0)
+        description.publish(String(data=USER_ARM))
+        stamp = [10**9]
+
+        def ticked():
+            stamp[0] += 10**6
+            base.publish(odometry(q, v, stamp[0], child="link_base"))
+            joints.publish(joint_state(robot.joint_names, q, v, stamp[0]))
+            return all(listener.messages[f"/ffm_dynamics/{name}"]
+                       for name in ("conditioning", "self_motion"))
+        listener.spin_until(ticked, 60.0, "a tick on the user's arm")
+        conditioning = listener.messages["/ffm_dynamics/conditioning"][0]
+        motion = listener.messages["/ffm_dynamics/self_motion"][0]
+    finally:
+        listener.close()
+        code = node.stop(timeout=20.0)
+    assert code == 0, node.output
+    assert "tips of the kinematic tree" in node.output and "['link_eef']" in node.output
+    assert "cannot lock" not in node.output
+    tick = DynamicsCore(robot, sigma_c2=0.04, sigma_c3=0.01, lambda_j=0.01).step(q, v)
+    assert list(conditioning.ee_frames) == ["link_eef"]
+    assert conditioning.sigma_g == pytest.approx(tick.sigma_g, rel=1e-12)
+    np.testing.assert_allclose(conditioning.ee_sigma_block, tick.ee_sigma_block, rtol=1e-12)
+    assert motion.r == 1 and list(motion.joint_names) == list(robot.joint_names)
+    np.testing.assert_allclose(motion.n_hat.data, tick.n_basis.ravel(), rtol=0, atol=1e-12)

@@ -37,7 +37,8 @@ BYTE_ORDERS = ('little', 'big')
 FRAMES = ['', 'a', 'ab', 'map', 'base', 'world', 'link_0', 'épaule', 'panda_link0']
 # Stamps: zero, a recent one, the largest int32 second, and one before the epoch.
 STAMPS_NS = [0, 1_800_000_000_123_456_789, (2**31 - 1) * 10**9 + 999_999_999, -1]
-ROBOTS = {'n7': 'panda', 'n6': 'ur5'}
+# One EE with r = 1 and r = 0, and two EEs with r = 2 (baxter).
+ROBOTS = {'n7': 'panda', 'n6': 'ur5', 'm2': 'baxter'}
 
 
 def _tier_ticks(name):
@@ -49,7 +50,7 @@ def _tier_ticks(name):
     q = pin.randomConfiguration(robot.model)
     q[:3] = rng.uniform(-1.0, 1.0, 3)
     v = rng.standard_normal(robot.model.nv)
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS[name])
+    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS.get(name, SUGGESTED_THRESHOLDS['panda']))
     sigma = core.step(q, v).sigma_g
     ticks = {}
     for tier, c2, c3 in ((Tier.EXACT, 0.5, 0.25), (Tier.DAMPED, 2.0, 0.5),
@@ -81,7 +82,8 @@ def _written(writer, tick, stamp_ns, world_frame, base):
 
 def _assert_fields_equal(ref, other, path):
     """Every field of the rclpy message ``ref`` equals that of ``other`` (an rclpy or a
-    rosbags message), recursively; arrays element by element, with their lengths."""
+    rosbags message), recursively; arrays element by element, with their lengths, and
+    sequences of messages (ee_poses_com) message by message."""
     for name in ref.get_fields_and_field_types():
         a, b = getattr(ref, name), getattr(other, name)
         where = f'{path}.{name}'
@@ -91,6 +93,10 @@ def _assert_fields_equal(ref, other, path):
             assert a == b and type(b) in (type(a), np.bool_, np.uint8), where
         elif len(a) and isinstance(a[0], str):
             assert list(a) == list(b), where
+        elif len(a) and hasattr(a[0], 'get_fields_and_field_types'):
+            assert len(a) == len(b), where
+            for i, (x, y) in enumerate(zip(a, b)):
+                _assert_fields_equal(x, y, f'{where}[{i}]')
         else:
             np.testing.assert_array_equal(np.asarray(b, dtype=np.float64),
                                           np.asarray(a, dtype=np.float64), err_msg=where)
@@ -122,14 +128,39 @@ def test_written_bytes_decode_to_the_filled_messages(key, tier, byte_order):
             assert raw == bytes(expected), f'{name}: not the bytes rosbags writes'
 
 
-def test_n6_self_motion_arrays_are_empty_sequences():
-    """For n = 6, n_hat, k_hat and z_a are written as sequences of length 0, no padding."""
+def test_r0_self_motion_matrices_have_no_columns():
+    """For r = 0 the basis matrices keep their rows and have no column, no data."""
     robot, ticks, _ = CASES['n6']
     writer = OutputWriter(robot.joint_names, 'base')
     msg = deserialize_message(writer.self_motion(ticks[Tier.EXACT], 5), SelfMotion)
-    assert len(msg.n_hat) == len(msg.k_hat) == len(msg.z_a) == 0
+    assert msg.r == 0
+    for matrix, rows in ((msg.n_hat, 6), (msg.k_hat, 12), (msg.z_a, 12), (msg.mu_k, 0)):
+        assert (matrix.rows, matrix.cols, len(matrix.data)) == (rows, 0, 0)
+    assert len(msg.zeta) == 0
     assert list(msg.joint_names) == list(robot.joint_names)
-    assert msg.mu_k == ticks[Tier.EXACT].mu_k and msg.ruler_alignment == 1.0
+    assert msg.ruler_alignment == 1.0
+
+
+def test_two_end_effectors_are_laid_out_per_ee():
+    """Baxter (m = 2, r = 2): the per-EE arrays have two entries in the order of ee_frames,
+    the matrices the sizes of the message comments."""
+    robot, ticks, base = CASES['m2']
+    tick = ticks[Tier.EXACT]
+    writer = OutputWriter(robot.joint_names, 'base')
+    cond = deserialize_message(writer.conditioning(tick, 0), Conditioning)
+    assert list(cond.ee_frames) == list(robot.ee_frames) == ['left_gripper', 'right_gripper']
+    assert len(cond.ee_sigma_block) == len(cond.ee_sigma_held) == 2
+    assert cond.limiting_ee == int(np.argmin(cond.ee_sigma_held))
+    motion = deserialize_message(writer.self_motion(tick, 0), SelfMotion)
+    assert motion.r == 2
+    assert [(m.rows, m.cols) for m in (motion.n_hat, motion.k_hat, motion.z_a, motion.mu_k)] \
+        == [(14, 2), (20, 2), (20, 2), (2, 2)]
+    reduced = deserialize_message(writer.reduced_dynamics(tick, 0, 'world', *base),
+                                  ReducedDynamics)
+    assert len(reduced.ee_poses_com) == 2 and len(reduced.nu_e_oplus) == 12
+    assert len(reduced.zeta) == 2
+    assert [(m.rows, m.cols) for m in (reduced.gamma, reduced.gamma_dot, reduced.m_breve,
+                                       reduced.c_c)] == [(18, 20), (20, 20), (15, 15), (15, 3)]
 
 
 def test_each_call_returns_its_own_bytes_and_the_world_frame_may_change():

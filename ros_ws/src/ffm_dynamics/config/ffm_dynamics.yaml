@@ -5,12 +5,17 @@
 /**:
   ros__parameters:
     # The robot (read-only: it shapes the model). One source: robot_description (URDF XML),
-    # else urdf_path, else robot (an example-robot-data name: panda, xarm7, ur5).
+    # else urdf_path, else robot (an example-robot-data name: panda, xarm7, ur5 with one end
+    # effector; baxter, tiago_pro, talos with two).
     robot: panda
     urdf_path: ""
     robot_description: ""
-    ee_frame: ""              # '' = the robot's default (panda: panda_hand_tcp)
-    locked_joints: [default]  # [default] = the robot's default (panda: the two fingers); [none] = none
+    # End-effector frames in order; [default] = the robot's own (panda: [panda_hand_tcp];
+    # baxter: [left_gripper, right_gripper]); for a URDF, the tips of its kinematic tree.
+    ee_frames: [default]
+    # Joints fixed at their neutral position; [default] = the robot's own (panda: the two
+    # fingers; a URDF: none); [none] = none.
+    locked_joints: [default]
     base_mass: 100.0          # [kg] bus replacing the base link; 0 = the URDF's own base
     base_com: [0.0, 0.0, 0.0] # [m] bus CoM in the base frame
     base_inertia: [10.0, 10.0, 10.0]  # [kg m^2] about the bus CoM, diagonal (3) or 3x3 (9)

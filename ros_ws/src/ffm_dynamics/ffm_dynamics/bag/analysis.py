@@ -22,7 +22,7 @@ from ffm_dynamics.runtime.session import Rejected, Served, Session
 from .bagio import BagError, add_topic, messages, open_bag, open_writer
 
 __all__ = ['BASE_TOPIC', 'CSV_COLUMNS', 'GOLDEN_COLUMNS', 'JOINT_TOPIC', 'OUTPUT_TYPES',
-           'Series', 'analyze', 'read_csv', 'write_csv']
+           'Series', 'analyze', 'ee_columns', 'read_csv', 'write_csv']
 
 JOINT_TOPIC = '/joint_states'
 BASE_TOPIC = '/base_state'
@@ -32,12 +32,24 @@ BASE_TYPE = 'nav_msgs/msg/Odometry'
 OUTPUT_TYPES = {'conditioning': 'ffm_dynamics_msgs/msg/Conditioning',
                 'self_motion': 'ffm_dynamics_msgs/msg/SelfMotion',
                 'reduced_dynamics': 'ffm_dynamics_msgs/msg/ReducedDynamics'}
-#: Columns of ``--csv``; ``stamp_ns`` is the joint state's stamp [ns], ``t`` seconds since the
-#: first tick's stamp, the others as in ``Conditioning`` and ``SelfMotion``.
+#: The first columns of ``--csv``, whatever the robot; ``stamp_ns`` is the joint state's stamp
+#: [ns], ``t`` seconds since the first tick's stamp, the others as in ``Conditioning`` and
+#: ``SelfMotion``, with ``zeta`` and ``mu_k`` those of the first self-motion speed (0 for
+#: r = 0), ``r`` the redundancy and ``limiting_ee`` the index of the EE limiting sigma_G. The
+#: columns of each EE follow (:func:`ee_columns`).
 CSV_COLUMNS = ('stamp_ns', 't', 'sigma_g', 'sigma_max', 'kappa', 'sigma_min_j', 'tier',
-               'lambda_j', 'sigma_c2', 'sigma_c3', 'ticks_in_tier', 'zeta', 'mu_k', 'frozen')
+               'lambda_j', 'sigma_c2', 'sigma_c3', 'ticks_in_tier', 'zeta', 'mu_k', 'frozen',
+               'r', 'limiting_ee')
 #: Columns of the committed golden file.
 GOLDEN_COLUMNS = ('stamp_ns', 'sigma_g', 'tier')
+
+
+def ee_columns(ee_frames) -> tuple:
+    """The CSV columns of each end effector, in the order of ``ee_frames``:
+    ``sigma_block[FRAME]`` (sigma_min of its block of J_oplus) and ``sigma_held[FRAME]``
+    (sigma_min with the other EEs held still about the CoM), as in ``Conditioning``."""
+    return tuple(f'{kind}[{frame}]' for frame in ee_frames for kind in ('sigma_block',
+                                                                         'sigma_held'))
 
 
 @dataclass
@@ -45,10 +57,18 @@ class Series:
     """What an analysis computed, one entry per tick (the time series the plots take)."""
 
     joint_names: tuple
+    ee_frames: tuple = ()
     rows: list = field(default_factory=list)
-    """Dicts keyed by :data:`CSV_COLUMNS` (``t`` filled by :meth:`column`)."""
+    """Dicts keyed by :attr:`columns` (``t`` filled by :meth:`column`)."""
     n_hat: list = field(default_factory=list)
-    """(n,) arrays [rad/s per unit zeta]."""
+    """(n,) arrays: the first self-motion direction [rad/s per unit zeta]."""
+    ee_sigma_held: list = field(default_factory=list)
+    """(m,) arrays: each EE's held sigma_min."""
+
+    @property
+    def columns(self) -> tuple:
+        """The CSV's columns: :data:`CSV_COLUMNS`, then :func:`ee_columns`."""
+        return CSV_COLUMNS + ee_columns(self.ee_frames)
     rejected: Counter = field(default_factory=Counter)
     """Refused inputs by reason, as the node counts them (its session's counter)."""
 
@@ -59,8 +79,13 @@ class Series:
                           'sigma_min_j': tick.sigma_min_j, 'tier': int(tick.tier),
                           'lambda_j': tick.lambda_j, 'sigma_c2': tick.sigma_c2,
                           'sigma_c3': tick.sigma_c3, 'ticks_in_tier': tick.ticks_in_tier,
-                          'zeta': tick.zeta, 'mu_k': tick.mu_k, 'frozen': int(tick.frozen)})
+                          'zeta': tick.zeta, 'mu_k': tick.mu_k, 'frozen': int(tick.frozen),
+                          'r': tick.r, 'limiting_ee': int(tick.limiting_ee),
+                          **dict(zip(ee_columns(self.ee_frames),
+                                     np.column_stack((tick.ee_sigma_block,
+                                                      tick.ee_sigma_held)).ravel().tolist()))})
         self.n_hat.append(np.array(tick.n_hat, dtype=float))
+        self.ee_sigma_held.append(np.array(tick.ee_sigma_held, dtype=float))
 
     def column(self, name) -> np.ndarray:
         """One column over ticks; ``t`` is [s] since the first stamp."""
@@ -75,10 +100,12 @@ class Series:
         from ffm_dynamics.figures.plots import save_plots
         n = len(self.joint_names) if self.n_hat and self.n_hat[0].size else 0
         n_hat = np.array(self.n_hat).reshape(len(self.rows), n)
+        held = np.array(self.ee_sigma_held).reshape(len(self.rows), len(self.ee_frames))
         return save_plots(directory, self.column('t'), self.column('sigma_g'),
                           self.column('sigma_min_j'), self.column('tier'),
                           self.column('sigma_c2'), self.column('sigma_c3'), n_hat,
-                          self.column('zeta'), self.joint_names, title=title)
+                          self.column('zeta'), self.joint_names, title=title,
+                          ee_sigma_held=held, ee_frames=self.ee_frames)
 
 
 def _connection(reader, topic, msgtype):
@@ -114,7 +141,8 @@ def analyze(bag, robot, params, core, *, out=None, storage='mcap', namespace='/f
                       stale_timeout=params.stale_timeout,
                       decimation=params.reduced_dynamics_decimation)
     outputs = OutputWriter(robot.joint_names, robot.base_frame)
-    series = Series(tuple(robot.joint_names), rejected=session.health.rejected)
+    series = Series(tuple(robot.joint_names), tuple(robot.ee_frames),
+                    rejected=session.health.rejected)
     with open_bag(bag) as reader:
         joint = _connection(reader, joint_topic, JOINT_TYPE)
         base = _connection(reader, base_topic, BASE_TYPE)
@@ -156,8 +184,10 @@ def _format(value):
     return repr(value) if isinstance(value, float) else str(value)
 
 
-def write_csv(path, series: Series, columns=CSV_COLUMNS, every: int = 1):
-    """Write ``columns`` of every ``every``-th tick; floats in full precision (``repr``)."""
+def write_csv(path, series: Series, columns=None, every: int = 1):
+    """Write ``columns`` (all of :attr:`Series.columns` when None) of every ``every``-th tick;
+    floats in full precision (``repr``)."""
+    columns = series.columns if columns is None else columns
     t = series.column('t')
     with open(path, 'w', newline='') as stream:
         out = csv.writer(stream, lineterminator='\n')

@@ -34,8 +34,8 @@ from .errors import (
     UnknownRobotError,
 )
 
-__all__ = ['ONE_ARM', 'ROBOTS', 'RobotDescription', 'RobotSpec', 'check_counts', 'example_urdf',
-           'load_robot']
+__all__ = ['ONE_ARM', 'ROBOTS', 'RobotDescription', 'RobotSpec', 'TIP_RULE', 'check_counts',
+           'chain_tips', 'example_urdf', 'load_robot']
 
 
 @dataclass(frozen=True)
@@ -322,6 +322,64 @@ def _ee_frames(model, ee_frames, argument):
     return ids
 
 
+TIP_RULE = 'the tips of the kinematic tree whose chains carry moving joints, in URDF order'
+"""How :func:`load_robot` chooses the end-effector frames of a URDF when none are given."""
+
+
+def chain_tips(model) -> tuple:
+    """The tips of ``model``'s kinematic tree, per chain: ``((joint, (frames...)), ...)``.
+
+    A chain ends at a leaf joint, an arm joint that no other arm joint follows; its tips are
+    the link frames rigidly attached to that joint (through fixed and locked joints) that no
+    other such link follows: one frame when the chain ends in one link, several when it forks
+    (a flange and a tool frame side by side). Leaf joints in the model's order, which is the
+    URDF's depth first.
+    """
+    parents = {model.parents[j] for j in range(2, model.njoints)}
+    chains = []
+    for joint in range(2, model.njoints):
+        if joint in parents:
+            continue
+        bodies = [i for i, f in enumerate(model.frames)
+                  if f.type == pin.FrameType.BODY and f.parentJoint == joint]
+        followed = set()
+        for i in bodies:
+            # Up the frame tree to the joint: every frame passed is followed by body i. A
+            # joint locked by buildReducedModel leaves a frame that is its own parent: the
+            # walk stops there (what is above it is followed through another body anyway).
+            k = model.frames[i].parentFrame
+            while (model.frames[k].parentJoint == joint
+                   and model.frames[k].type != pin.FrameType.JOINT and k not in followed):
+                followed.add(k)
+                parent = model.frames[k].parentFrame
+                if parent == k:
+                    break
+                k = parent
+        tips = tuple(model.frames[i].name for i in bodies if i not in followed)
+        chains.append((model.names[joint], tips))
+    return tuple(chains)
+
+
+def _tip_frames(model) -> tuple:
+    """The EE frames of :data:`TIP_RULE`, or :class:`RobotConfigError` (argument
+    ``ee_frames``) in one line listing the candidate frames where the rule does not decide:
+    a chain that forks, or more tips than the joints can move (n < 6 m)."""
+    chains = chain_tips(model)
+    forked = [(joint, tips) for joint, tips in chains if len(tips) != 1]
+    tips = tuple(t for _, chain in chains for t in chain)
+    n = model.nv - 6
+    if forked:
+        where = ', '.join(f'{joint!r} ({len(t)} tips)' for joint, t in forked)
+        reason = f'chains fork after {where}; candidate frames: {", ".join(tips)}'
+    elif n < 6 * len(tips):
+        reason = (f'{len(tips)} tips ({", ".join(tips)}) need {6 * len(tips)} arm joints, the '
+                  f'model has {n} (lock the joints of grippers with locked_joints)')
+    else:
+        return tips
+    raise RobotConfigError(f'ee_frames not given and {TIP_RULE} do not decide: {reason}; set '
+                           'ee_frames', 'ee_frames')
+
+
 def check_counts(robot) -> None:
     """Raise :class:`ParameterError` (parameter ``robot``, as the node names it) unless the
     redundancy ``r = n - 6 m`` of ``robot`` is >= 0: with fewer than six joints per end
@@ -345,7 +403,9 @@ def load_robot(name: str | None = None, *, urdf_path: str | Path | None = None,
     ``urdf_string`` (URDF XML, the ``robot_description`` convention). ``ee_frames`` names the
     end-effector frames in order (a robot's defaults, else required); ``ee_frame`` is the
     one-frame shorthand ``ee_frames=[ee_frame]`` (give one of the two). Each must be a frame
-    of the model, given once, and moved by some arm joint. ``locked_joints`` names arm joints
+    of the model, given once, and moved by some arm joint; a URDF without ``ee_frames`` takes
+    :data:`TIP_RULE` (:func:`chain_tips`; one tip for one arm), or raises naming the candidate
+    frames where that rule does not decide. ``locked_joints`` names arm joints
     to fix at their neutral position (a robot's default list when ``None``; pass ``()`` to
     lock none). ``base_mass`` [kg], ``base_com`` (3, base frame) [m] and ``base_inertia``
     (diagonal 3-vector or 3x3 about the base CoM) [kg m^2] override the base body's
@@ -371,10 +431,8 @@ def load_robot(name: str | None = None, *, urdf_path: str | Path | None = None,
     elif isinstance(ee_frames, str):
         ee_frames = (ee_frames,)
     if ee_frames is None:
-        if spec is None:
-            raise RobotConfigError('ee_frames is required when loading from a URDF',
-                                   'ee_frames')
-        ee_frames = spec.ee_frames
+        ee_frames = spec.ee_frames if spec else _tip_frames(model)
+        argument = 'ee_frames'
     ids = _ee_frames(model, ee_frames, argument)
     for j in range(2, model.njoints):
         joint = model.joints[j]

@@ -46,7 +46,7 @@ from ffm_dynamics.core import DynamicsCore
 from ffm_dynamics.core.tiers import Thresholds
 from ffm_dynamics.ros import stopping
 from ffm_dynamics.ros.diagnostics import diagnostic_array
-from ffm_dynamics.ros.markers import Elbow, build_markers
+from ffm_dynamics.ros.markers import SelfMotionPoints, build_markers
 from ffm_dynamics.ros.params import (
     DYNAMICS_NODE_PARAMETERS,
     THRESHOLD_NAMES,
@@ -55,6 +55,7 @@ from ffm_dynamics.ros.params import (
     check_changes,
     declare,
     dynamics_core,
+    ee_frames_origin,
 )
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.ros.robot_description import DescriptionSubscription
@@ -135,7 +136,9 @@ class DynamicsNode(Node):
         """A core for the robot the parameters describe, from the URDF XML ``urdf`` if given,
         with the thresholds in force; raise :class:`ParameterError`."""
         thresholds = asdict(self.core.thresholds) if self.core is not None else None
-        return dynamics_core(self._values, urdf, thresholds)[2]
+        core = dynamics_core(self._values, urdf, thresholds)[2]
+        self._ee_origin = ee_frames_origin(self._values, urdf)
+        return core
 
     def _use_core(self, core: DynamicsCore):
         """Serve inputs with ``core`` from now on: a new session (pairing and history anew),
@@ -150,10 +153,11 @@ class DynamicsNode(Node):
         self.health.waiting_for = 'base_state'
         self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
         self._last_served = None
-        self._elbow = Elbow(robot.model)
+        self._self_motion_points = SelfMotionPoints(robot)
         self.get_logger().info(
-            f'{robot.source}: {len(robot.joint_names)} arm joints, EE {robot.ee_frame!r}, '
-            f'base {robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
+            f'{robot.source}: n = {robot.n} arm joints, m = {robot.m} EE frames '
+            f'{list(robot.ee_frames)} ({self._ee_origin}), r = {robot.r}, base '
+            f'{robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
             f'{asdict(core.thresholds)}')
 
     def _on_set_parameters(self, parameters):
@@ -229,11 +233,11 @@ class DynamicsNode(Node):
         if served is None or not self._pub_markers.get_subscription_count():
             return
         q_base = served.q_base
-        elbow = self._elbow.motion(np.concatenate((q_base, served.q_arm)), served.tick.k_hat) \
-            if served.tick.k_hat.size else None
+        points = self._self_motion_points.motion(np.concatenate((q_base, served.q_arm)),
+                                                 served.tick.k_basis)
         self._pub_markers.publish(build_markers(served.tick, q_base[0:3], q_base[3:7],
                                                 served.world_frame,
-                                                stamp_from_ns(served.stamp_ns), elbow))
+                                                stamp_from_ns(served.stamp_ns), points))
 
     def _publish_diagnostics(self):
         now = self.get_clock().now()

@@ -6,17 +6,21 @@ no rclpy here, only the message types. Positions in the world frame [m]:
 
 - ``com``: the system centre of mass p_c = p_b + R_wb p_bc, a sphere of :data:`COM_DIAMETER`;
 - ``v_c``: the CoM velocity as an arrow from p_c to p_c + v_c (one second of motion) [m/s];
-- ``ee_velocity``: the end effector's circumcentroidal velocity ellipsoid at
-  p_e = p_c + (p_e - p_c): the linear velocities ``J_lin qdot`` of unit joint speeds
-  (``|qdot| = 1``), ``J_lin`` the linear rows of J_oplus (EE frame). With
-  ``J_lin = U diag(s) V^T``, its axes are the columns of R_we U and its radii the singular
-  values s [m/s per unit joint speed, drawn as m]; it flattens as J_oplus nears a
-  singularity, and it is coloured by the tier in force (:data:`TIER_COLOURS`);
-- ``tier``: a text above the end effector, the tier and sigma_G;
-- ``elbow_self_motion`` (a redundant arm, n = 7): an arrow from the elbow (the origin of the
-  arm's middle joint) along its velocity under the self-motion k_hat, ``J_elbow k_hat``
-  [m/s per unit zeta], drawn over :data:`SELF_MOTION_SECONDS` of unit self-motion speed.
-  The end effector does not move under k_hat (``Gamma k_hat = 0``): the elbow is where the
+- ``ee_velocity`` (one per end effector, ids ``2 + 2 i``): EE i's circumcentroidal velocity
+  ellipsoid at p_ei = p_c + (p_ei - p_c): the linear velocities ``J_lin qdot`` of unit joint
+  speeds (``|qdot| = 1``), ``J_lin`` the linear rows of EE i's block of J_oplus (EE frame).
+  With ``J_lin = U diag(s) V^T``, its axes are the columns of R_wei U and its radii the
+  singular values s [m/s per unit joint speed, drawn as m]; it flattens as EE i nears a
+  singularity, and it is coloured by the tier in force (:data:`TIER_COLOURS`), which one EE
+  sets for the whole robot;
+- ``tier`` (ids ``3 + 2 i``): a text above each end effector: the tier and sigma_G above
+  the limiting EE (``Tick.limiting_ee``; the only EE when m = 1), and with several EEs each
+  EE's frame and held sigma_min;
+- ``self_motion`` (ids ``2 + 2 m + k``, k < min(r, :data:`MAX_SELF_MOTION_ARROWS`)): for
+  each of the first basis vectors ``K_hat[:, k]`` an arrow from the arm joint whose origin
+  moves fastest under it, along that origin's velocity ``J_origin K_hat[:, k]`` [m/s per unit
+  zeta_k], drawn over :data:`SELF_MOTION_SECONDS` of unit self-motion speed. The end
+  effectors do not move under K_hat (``Gamma K_hat = 0``): the arm between is where the
   self-motion shows.
 """
 
@@ -29,8 +33,9 @@ from visualization_msgs.msg import Marker, MarkerArray
 from ffm_dynamics.control.law import rotation_from_quaternion
 from ffm_dynamics.core import Tick, Tier
 
-__all__ = ['COM_DIAMETER', 'NAMESPACE', 'SELF_MOTION_SECONDS', 'TIER_COLOURS', 'Elbow',
-           'build_markers', 'com_position', 'velocity_ellipsoid']
+__all__ = ['COM_DIAMETER', 'MAX_SELF_MOTION_ARROWS', 'NAMESPACE', 'SELF_MOTION_SECONDS',
+           'TIER_COLOURS', 'SelfMotionPoints', 'build_markers', 'com_position',
+           'velocity_ellipsoid']
 
 NAMESPACE = 'ffm_dynamics'
 COM_DIAMETER = 0.08  # [m] large enough to see at a robot's scale, small beside the arm
@@ -43,29 +48,44 @@ TEXT_HEIGHT = 0.05  # [m] of a capital letter
 # Smallest drawn radius [m]: a zero scale makes RViz drop the marker, and a singular axis
 # should show as flat, not vanish.
 MIN_RADIUS = 1e-4
-SELF_MOTION_COLOUR = (0.8, 0.3, 1.0, 0.9)
+#: RGBA of the self-motion arrows, one per basis vector drawn (purple, magenta, violet).
+SELF_MOTION_COLOURS = ((0.8, 0.3, 1.0, 0.9), (1.0, 0.2, 0.6, 0.9), (0.45, 0.3, 1.0, 0.9))
+MAX_SELF_MOTION_ARROWS = len(SELF_MOTION_COLOURS)
 SELF_MOTION_SECONDS = 0.5  # [s] of unit self-motion speed: an arrow of a few cm to dm
 
 
-class Elbow:
-    """The elbow of a robot's arm: the origin of its middle joint (joint (n + 1) // 2 of the
-    arm, the fourth of seven), and its motion under the self-motion vector k_hat."""
+class SelfMotionPoints:
+    """Where a robot's self-motion shows: for each of the first basis vectors of K_hat, the
+    arm joint whose origin moves fastest under it, and that origin's velocity."""
 
-    def __init__(self, model: pin.Model):
-        # Joint 1 is the free flyer; the arm's joints follow.
-        self.joint_id = 1 + (model.njoints - 1) // 2
-        self._model = model
-        self._data = model.createData()
+    def __init__(self, robot):
+        self._robot = robot
+        self._model = robot.model
+        self._data = robot.model.createData()
 
-    def motion(self, q: np.ndarray, k_hat: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(position [m], velocity per unit zeta [m/s]) of the elbow at ``q``, both in the
-        world frame, under the generalized velocity ``k_hat`` (base twist in the base frame)."""
+    def motion(self, q: np.ndarray, k_basis: np.ndarray) -> tuple:
+        """``((joint name, position [m], velocity per unit zeta_k [m/s]), ...)`` for the first
+        ``min(r, MAX_SELF_MOTION_ARROWS)`` columns of ``k_basis`` ((6 + n, r), base twist in
+        the base frame) at the core's configuration ``q`` (7 + n, continuous joints by their
+        angle); positions and velocities in the world frame."""
         model, data = self._model, self._data
-        pin.forwardKinematics(model, data, q)  # computeJointJacobian leaves data.oMi as it was
-        jacobian = pin.computeJointJacobian(model, data, q, self.joint_id)  # LOCAL
-        placement = data.oMi[self.joint_id]
-        velocity = placement.rotation.dot(jacobian[:3].dot(k_hat))
-        return placement.translation.copy(), velocity
+        count = min(k_basis.shape[1], MAX_SELF_MOTION_ARROWS)
+        if not count:
+            return ()
+        config = self._robot.pinocchio_configuration(q)
+        pin.computeJointJacobians(model, data, config)  # also data.oMi
+        joints = range(2, model.njoints)
+        # Linear rows of each joint origin's Jacobian, world axes (LOCAL_WORLD_ALIGNED).
+        linear = np.stack([pin.getJointJacobian(model, data, j,
+                                                pin.LOCAL_WORLD_ALIGNED)[:3] for j in joints])
+        points = []
+        for k in range(count):
+            velocities = linear.dot(k_basis[:, k])
+            fastest = int(np.argmax(np.einsum('ij,ij->i', velocities, velocities)))
+            joint = joints[fastest]
+            points.append((model.names[joint], data.oMi[joint].translation.copy(),
+                           velocities[fastest]))
+        return tuple(points)
 
 
 def _quaternion(rotation) -> tuple:
@@ -93,14 +113,14 @@ def com_position(tick: Tick, base_position, base_quaternion) -> np.ndarray:
     return np.asarray(base_position, float) + rotation.dot(tick.p_bc)
 
 
-def velocity_ellipsoid(tick: Tick) -> tuple:
+def velocity_ellipsoid(tick: Tick, ee: int = 0) -> tuple:
     """``(axes, radii)``: (3, 3) proper rotation whose columns are the ellipsoid's axes in the
-    world, and (3,) radii, of the EE's linear circumcentroidal velocities for unit joint
-    speeds (the SVD of J_oplus's linear rows, rotated by R_we)."""
-    u, s, _ = np.linalg.svd(tick.j_oplus[:3], full_matrices=True)
+    world, and (3,) radii, of EE ``ee``'s linear circumcentroidal velocities for unit joint
+    speeds (the SVD of the linear rows of its block of J_oplus, rotated by R_wei)."""
+    u, s, _ = np.linalg.svd(tick.j_oplus[6 * ee:6 * ee + 3], full_matrices=True)
     if np.linalg.det(u) < 0.0:  # an axis' sign is free: make the frame right-handed
         u[:, 2] = -u[:, 2]
-    return tick.ee_rotation.dot(u), s
+    return tick.ee_rotations[ee].dot(u), s
 
 
 def _marker(kind, marker_id, frame_id, stamp, rgba) -> Marker:
@@ -117,13 +137,37 @@ def _set_position(marker, p):
                                                                                for x in p)
 
 
+def _ee_markers(tick: Tick, ee: int, p_e, frame_id: str, stamp: Time) -> list:
+    """EE ``ee``'s velocity ellipsoid and its text, at its position ``p_e`` in the world."""
+    axes, radii = velocity_ellipsoid(tick, ee)
+    ellipsoid = _marker(Marker.SPHERE, 2 + 2 * ee, frame_id, stamp, TIER_COLOURS[tick.tier])
+    _set_position(ellipsoid, p_e)
+    o = ellipsoid.pose.orientation
+    o.x, o.y, o.z, o.w = (float(c) for c in _quaternion(axes))
+    # A sphere's scale is its diameter along each of its own axes.
+    ellipsoid.scale.x, ellipsoid.scale.y, ellipsoid.scale.z = (
+        float(2.0 * max(r, MIN_RADIUS)) for r in radii)
+
+    text = _marker(Marker.TEXT_VIEW_FACING, 3 + 2 * ee, frame_id, stamp,
+                   TIER_COLOURS[tick.tier][:3] + (1.0,))
+    _set_position(text, p_e + np.array([0.0, 0.0, float(radii[0]) + 2.0 * TEXT_HEIGHT]))
+    text.scale.z = TEXT_HEIGHT
+    lines = []
+    if ee == tick.limiting_ee:
+        lines.append(f'{tick.tier.name} sigma_G {tick.sigma_g:.4g}')
+    if len(tick.ee_frames) > 1:
+        lines.append(f'{tick.ee_frames[ee]} held {tick.ee_sigma_held[ee]:.4g}')
+    text.text = '\n'.join(lines)
+    return [ellipsoid, text]
+
+
 def build_markers(tick: Tick, base_position, base_quaternion, frame_id: str,
-                  stamp: Time, elbow: tuple | None = None) -> MarkerArray:
+                  stamp: Time, self_motion: tuple = ()) -> MarkerArray:
     """The markers of ``tick`` (module docstring), computed at the base pose given (position
-    [m], quaternion xyzw, in the world frame ``frame_id``), stamped ``stamp``; ``elbow``:
-    :meth:`Elbow.motion` at the tick's state, for the self-motion arrow (n = 7)."""
+    [m], quaternion xyzw, in the world frame ``frame_id``), stamped ``stamp``;
+    ``self_motion``: :meth:`SelfMotionPoints.motion` at the tick's state, for the
+    self-motion arrows (none when empty)."""
     p_c = com_position(tick, base_position, base_quaternion)
-    p_e = p_c + tick.ee_position_com
 
     com = _marker(Marker.SPHERE, 0, frame_id, stamp, COM_COLOUR)
     _set_position(com, p_c)
@@ -133,24 +177,12 @@ def build_markers(tick: Tick, base_position, base_quaternion, frame_id: str,
     v_c.points = [Point(x=float(a), y=float(b), z=float(c)) for a, b, c in (p_c, p_c + tick.v_c)]
     v_c.scale.x, v_c.scale.y, v_c.scale.z = 0.01, 0.02, 0.03  # shaft, head diameters, head [m]
 
-    axes, radii = velocity_ellipsoid(tick)
-    ellipsoid = _marker(Marker.SPHERE, 2, frame_id, stamp, TIER_COLOURS[tick.tier])
-    _set_position(ellipsoid, p_e)
-    o = ellipsoid.pose.orientation
-    o.x, o.y, o.z, o.w = (float(c) for c in _quaternion(axes))
-    # A sphere's scale is its diameter along each of its own axes.
-    ellipsoid.scale.x, ellipsoid.scale.y, ellipsoid.scale.z = (
-        float(2.0 * max(r, MIN_RADIUS)) for r in radii)
-
-    text = _marker(Marker.TEXT_VIEW_FACING, 3, frame_id, stamp, TIER_COLOURS[tick.tier][:3]
-                   + (1.0,))
-    _set_position(text, p_e + np.array([0.0, 0.0, float(radii[0]) + 2.0 * TEXT_HEIGHT]))
-    text.scale.z = TEXT_HEIGHT
-    text.text = f'{tick.tier.name} sigma_G {tick.sigma_g:.4g}'
-    markers = [com, v_c, ellipsoid, text]
-    if elbow is not None and tick.k_hat.size:
-        start, velocity = elbow
-        arrow = _marker(Marker.ARROW, 4, frame_id, stamp, SELF_MOTION_COLOUR)
+    markers = [com, v_c]
+    m = len(tick.ee_frames)
+    for ee in range(m):
+        markers += _ee_markers(tick, ee, p_c + tick.ee_positions_com[ee], frame_id, stamp)
+    for k, (_, start, velocity) in enumerate(self_motion[:MAX_SELF_MOTION_ARROWS]):
+        arrow = _marker(Marker.ARROW, 2 + 2 * m + k, frame_id, stamp, SELF_MOTION_COLOURS[k])
         arrow.points = [Point(x=float(a), y=float(b), z=float(c))
                         for a, b, c in (start, start + SELF_MOTION_SECONDS * velocity)]
         arrow.scale.x, arrow.scale.y, arrow.scale.z = 0.01, 0.02, 0.03  # as v_c's [m]

@@ -24,6 +24,7 @@ Adding a parameter is one row in the node's table; the node reads it from the di
 
 import array
 import math
+import xml.etree.ElementTree as ElementTree
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -45,6 +46,7 @@ from ffm_dynamics.core import (
     RobotConfigError,
     load_robot,
 )
+from ffm_dynamics.core.robot import TIP_RULE, example_urdf
 from ffm_dynamics.runtime.session import TICK_MODES
 
 from .spin import EXECUTORS
@@ -53,7 +55,8 @@ __all__ = [
     'DYNAMICS_NODE_PARAMETERS', 'DYNAMICS_PARAMETERS', 'DynamicsParameters', 'LOCK_NONE',
     'Param', 'ParameterError', 'ROBOT_DEFAULT', 'ROBOT_PARAMETERS', 'THRESHOLD_NAMES', 'Type',
     'UNSET_ARRAY', 'check', 'check_changes', 'declare', 'dynamics_core', 'example_robot_name',
-    'is_unset_array', 'markdown', 'robot_from_values', 'values_from_file',
+    'ee_frames_origin', 'is_unset_array', 'markdown', 'name_defaults_apply',
+    'robot_from_values', 'values_from_file',
 ]
 
 Type = Parameter.Type
@@ -104,6 +107,9 @@ class Param:
 
 
 def _not_set_reason(spec: Param) -> str:
+    if spec.type == Type.STRING_ARRAY and spec.name == 'ee_frames':
+        return ("a list of frame names (ROS 2 cannot pass an empty list: "
+                f"[{ROBOT_DEFAULT[0]}] = the robot's own)")
     if spec.type == Type.STRING_ARRAY and spec.name == 'locked_joints':
         return ("a list of joint names (ROS 2 cannot pass an empty list: "
                 f"[{LOCK_NONE[0]}] locks none, [{ROBOT_DEFAULT[0]}] the robot's default)")
@@ -238,6 +244,14 @@ def _inertia(value):
     return None if len(value) in (3, 9) else '3 (diagonal) or 9 (3x3) numbers'
 
 
+def _ee_frames(value):
+    if len(value) > 1 and ROBOT_DEFAULT[0] in value:
+        return f'frame names, or [{ROBOT_DEFAULT[0]}] alone'
+    if '' in value:
+        return f"frame names, not '' ([{ROBOT_DEFAULT[0]}] = the robot's own)"
+    return None
+
+
 def _locked(value):
     if len(value) > 1 and (ROBOT_DEFAULT[0] in value or LOCK_NONE[0] in value):
         return (f'joint names, or [{ROBOT_DEFAULT[0]}] or [{LOCK_NONE[0]}] alone')
@@ -250,14 +264,20 @@ ROBOT_PARAMETERS = (
     Param('robot', Type.STRING, 'panda',
           f"example-robot-data robot by name ({', '.join(sorted(ROBOTS))}); used when "
           "urdf_path and robot_description are empty; with robot_description_topic, its "
-          "default ee_frame and locked_joints apply to the description received"),
+          "default ee_frames and locked_joints apply to a description of that robot (its URDF "
+          "robot name), and none to another"),
     Param('urdf_path', Type.STRING, '', "URDF file of the robot (overrides robot); '' = none"),
     Param('robot_description', Type.STRING, '',
           "URDF XML of the robot (overrides robot and urdf_path); '' = none"),
-    Param('ee_frame', Type.STRING, '', "end-effector frame; '' = the robot's default"),
+    Param('ee_frames', Type.STRING_ARRAY, ROBOT_DEFAULT,
+          f"end-effector frames, in order (the row blocks of Gamma); [{ROBOT_DEFAULT[0]}] = "
+          "the robot's own (panda: panda_hand_tcp; baxter: left_gripper, right_gripper), and "
+          f"for a URDF {TIP_RULE} (one tip for one arm; where that does not decide, the "
+          "refusal lists the candidate frames)", rule=_ee_frames),
     Param('locked_joints', Type.STRING_ARRAY, ROBOT_DEFAULT,
           f"arm joints fixed at their neutral position; [{ROBOT_DEFAULT[0]}] = the robot's "
-          f"default (panda: the two fingers), [{LOCK_NONE[0]}] = none", rule=_locked),
+          f"default (panda: the two fingers; for a URDF none), [{LOCK_NONE[0]}] = none",
+          rule=_locked),
     Param('base_mass', Type.DOUBLE, 100.0, 'mass of the spacecraft bus replacing the base '
           "link [kg]; 0 = keep the URDF's base inertia", range=(0.0, 1.0e6)),
     Param('base_com', Type.DOUBLE_ARRAY, (0.0, 0.0, 0.0), 'CoM of the bus in the base frame [m]',
@@ -330,10 +350,43 @@ def example_robot_name(values: dict) -> str | None:
     return values['robot']
 
 
+def _urdf_robot_name(urdf: str) -> str | None:
+    """The ``name`` of a URDF's ``<robot>`` element, or None when it does not parse."""
+    try:
+        return ElementTree.fromstring(urdf).get('name')
+    except ElementTree.ParseError:
+        return None
+
+
+def name_defaults_apply(values: dict, urdf: str = '') -> bool:
+    """Whether the ``robot`` parameter's default EE frames and locked joints apply: for the
+    robot by name, and for a description ``urdf`` received on ``robot_description_topic``
+    that is of that robot (the same URDF robot name as its example-robot-data file, as the
+    simulator publishes it); never for ``urdf_path`` or ``robot_description``."""
+    if values['robot'] not in ROBOTS:
+        return False
+    if urdf:
+        own = _urdf_robot_name(example_urdf(values['robot']).read_text())
+        return own is not None and _urdf_robot_name(urdf) == own
+    return example_robot_name(values) is not None
+
+
+def ee_frames_origin(values: dict, urdf: str = '') -> str:
+    """Where the EE frames come from, for the start-up log: the parameter, the robot's own,
+    or :data:`TIP_RULE`."""
+    if tuple(values['ee_frames']) != ROBOT_DEFAULT:
+        return 'ee_frames'
+    if name_defaults_apply(values, urdf):
+        return f"the defaults of robot {values['robot']!r}"
+    return TIP_RULE
+
+
 def robot_from_values(values: dict, urdf: str = ''):
     """Load the robot the robot parameters describe, from the URDF XML ``urdf`` (a
     description received on ``robot_description_topic``) instead of their source when
-    given; raise :class:`ParameterError`."""
+    given; raise :class:`ParameterError`. The ``robot``'s defaults apply only to that robot
+    (:func:`name_defaults_apply`): a URDF of another robot locks no joint by default and
+    takes :data:`~ffm_dynamics.core.robot.TIP_RULE` for its EE frames."""
     if urdf:
         source = {'urdf_string': urdf}
     elif values['robot_description']:
@@ -347,12 +400,11 @@ def robot_from_values(values: dict, urdf: str = ''):
         source = {'name': values['robot']}
     locked = tuple(values['locked_joints'])
     locked = None if locked == ROBOT_DEFAULT else () if locked == LOCK_NONE else locked
-    ee_frame = values['ee_frame'] or None
-    if urdf and values['robot'] in ROBOTS:
-        # A description from a topic is of the robot `robot` names (in sim_demo, the one
-        # simulated): its defaults apply where ee_frame and locked_joints are unset.
+    ee_frames = tuple(values['ee_frames'])
+    ee_frames = None if ee_frames == ROBOT_DEFAULT else ee_frames
+    if urdf and name_defaults_apply(values, urdf):
         spec = ROBOTS[values['robot']]
-        ee_frame = ee_frame or spec.ee_frame
+        ee_frames = spec.ee_frames if ee_frames is None else ee_frames
         locked = spec.locked_joints if locked is None else locked
     base = {}
     if values['base_mass']:
@@ -362,7 +414,7 @@ def robot_from_values(values: dict, urdf: str = ''):
         base = {'base_mass': values['base_mass'], 'base_com': list(values['base_com']),
                 'base_inertia': inertia}
     try:
-        return load_robot(**source, ee_frame=ee_frame, locked_joints=locked, **base)
+        return load_robot(**source, ee_frames=ee_frames, locked_joints=locked, **base)
     except RobotConfigError as exc:
         # The argument at fault, else the robot's source (a joint the core cannot use).
         argument = exc.argument or next(iter(source))

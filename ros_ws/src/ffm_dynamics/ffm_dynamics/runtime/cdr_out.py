@@ -4,17 +4,19 @@
 The writing side of :mod:`ffm_dynamics.runtime.cdr`, with ``struct`` and NumPy only (no ROS
 module): what rclpy publishes as serialized bytes and a bag stores. Each output's layout (XCDR1: a
 4-byte encapsulation header, then the fields in order, each aligned to its own size counted
-from the end of the header) is fixed by its frame id, the joint names and the shapes of the
-tick's arrays, which one core keeps for good. So a layout is made once, on the first tick,
-with its constant parts (strings, sequence lengths, matrix sizes) written into a buffer that
-every later tick reuses: a tick packs each run of scalars with one ``struct.pack_into`` and
-copies each array into a NumPy view of the buffer. Padding bytes stay zero.
+from the end of the header) is fixed by its frame id, the joint names, the EE frames and the
+shapes of the tick's arrays (sized by m and r), which one core keeps for good. So a layout is
+made once, on the first tick, with its constant parts (strings, sequence lengths, matrix sizes,
+r) written into a buffer that every later tick reuses: a tick packs each run of scalars with
+one ``struct.pack_into`` and copies each array into a NumPy view of the buffer. Padding bytes
+stay zero.
 
 Byte order: the host's by default, as Fast CDR (rmw_fastrtps) writes, little-endian on every
 ROS 2 platform; XCDR1 lets the writer choose, and a reader follows the encapsulation id.
 
 Generalized vectors are ordered ``[base linear (3), base angular (3), arm joints (n)]``, base
-twist in the base frame; matrices are row-major (``Matrix.msg``).
+twist in the base frame; matrices are row-major (``Matrix.msg``). End effectors are in the
+order of the tick's ``ee_frames``.
 """
 
 import struct
@@ -110,13 +112,18 @@ class _Layout:
 
 
 class _Conditioning:
-    """``ffm_dynamics_msgs/Conditioning``."""
+    """``ffm_dynamics_msgs/Conditioning`` (its per-EE arrays sized by the tick's m)."""
 
-    def __init__(self, frame_id: str, byte_order: str):
+    def __init__(self, tick, frame_id: str, byte_order: str):
         layout = _Layout(byte_order)
         self.stamp = layout.header(frame_id)
         self.values = layout.scalars('ddddBdddI')
+        layout.strings(tick.ee_frames)
+        layout.sequence(tick.ee_sigma_block.shape)
+        layout.sequence(tick.ee_sigma_held.shape)
+        self.limiting = layout.scalars('I')
         self.buf = layout.buf
+        self.sigma_block, self.sigma_held = layout.views()
 
     def write(self, tick, sec: int, nanosec: int) -> bytes:
         buf = self.buf
@@ -126,31 +133,42 @@ class _Conditioning:
         pack(buf, offset, tick.sigma_g, tick.sigma_max, tick.kappa, tick.sigma_min_j,
              tick.tier, tick.lambda_j, tick.sigma_c2, tick.sigma_c3,
              min(tick.ticks_in_tier, _UINT32_MAX))
+        self.sigma_block[...] = tick.ee_sigma_block
+        self.sigma_held[...] = tick.ee_sigma_held
+        pack, offset = self.limiting
+        pack(buf, offset, tick.limiting_ee)
         return bytes(buf)
 
 
 class _SelfMotion:
-    """``ffm_dynamics_msgs/SelfMotion`` (its arrays empty for n = 6, as the tick's are)."""
+    """``ffm_dynamics_msgs/SelfMotion``: the basis as matrices of r columns (none for r = 0,
+    as the tick's are)."""
 
     def __init__(self, tick, frame_id: str, joint_names, byte_order: str):
         layout = _Layout(byte_order)
         self.stamp = layout.header(frame_id)
         layout.strings(joint_names)
-        for array in (tick.n_hat, tick.k_hat, tick.z_a):
-            layout.sequence(array.shape)
-        self.values = layout.scalars('d?d')
+        self.r = layout.scalars('I')
+        for array in (tick.n_basis, tick.k_basis, tick.z_basis, tick.mu_k_matrix):
+            layout.matrix(array.shape)
+        layout.sequence(tick.zetas.shape)
+        self.values = layout.scalars('?d')
         self.buf = layout.buf
-        self.n_hat, self.k_hat, self.z_a = layout.views()
+        self.n_hat, self.k_hat, self.z_a, self.mu_k, self.zeta = layout.views()
+        pack, offset = self.r
+        pack(self.buf, offset, tick.r)
 
     def write(self, tick, sec: int, nanosec: int) -> bytes:
         buf = self.buf
         pack, offset = self.stamp
         pack(buf, offset, sec, nanosec)
-        self.n_hat[...] = tick.n_hat
-        self.k_hat[...] = tick.k_hat
-        self.z_a[...] = tick.z_a
+        self.n_hat[...] = tick.n_basis
+        self.k_hat[...] = tick.k_basis
+        self.z_a[...] = tick.z_basis
+        self.mu_k[...] = tick.mu_k_matrix
+        self.zeta[...] = tick.zetas
         pack, offset = self.values
-        pack(buf, offset, tick.mu_k, tick.frozen, tick.ruler_alignment)
+        pack(buf, offset, tick.frozen, tick.ruler_sigma_min)
         return bytes(buf)
 
 
@@ -176,17 +194,19 @@ class _ReducedDynamics:
         self.mass = layout.scalars('d')
         layout.doubles((3,))  # v_c (geometry_msgs/Vector3)
         layout.doubles((3,))  # w_b (geometry_msgs/Vector3)
-        layout.doubles((3,))  # ee_pose_com.position (geometry_msgs/Point)
-        layout.doubles((4,))  # ee_pose_com.orientation (geometry_msgs/Quaternion, x y z w)
+        # ee_poses_com: m geometry_msgs/Pose, each a Point then a Quaternion (x y z w), seven
+        # float64 in a row with no padding between them.
+        layout.count(len(tick.ee_frames))
+        layout.doubles((len(tick.ee_frames), 7))
         layout.doubles((4,))  # base_orientation (x y z w)
-        layout.doubles((6,))  # nu_e_oplus
-        self.zeta = layout.scalars('d')
+        layout.sequence(tick.nu_e_oplus.shape)
+        layout.sequence(tick.zetas.shape)
         for _, name in _MATRICES:
             layout.matrix(getattr(tick, name).shape)
         self.residual = layout.scalars('d')
         self.buf = layout.buf
-        (self.v_c, self.w_b, self.ee_position, self.ee_orientation, self.base_orientation,
-         self.nu_e_oplus, *self.matrices) = layout.views()
+        (self.v_c, self.w_b, self.ee_poses, self.base_orientation, self.nu_e_oplus,
+         self.zeta, *self.matrices) = layout.views()
         self.sources = tuple(name for _, name in _MATRICES)
 
     def write(self, tick, sec: int, nanosec: int, q_base, v_base) -> bytes:
@@ -197,12 +217,13 @@ class _ReducedDynamics:
         pack(buf, offset, tick.mass)
         self.v_c[...] = tick.v_c
         self.w_b[...] = v_base[3:6]
-        self.ee_position[...] = tick.ee_position_com
-        self.ee_orientation[...] = _quaternion_xyzw(tick.ee_rotation)
+        poses = self.ee_poses
+        poses[:, 0:3] = tick.ee_positions_com
+        for pose, rotation in zip(poses, tick.ee_rotations):
+            pose[3:7] = _quaternion_xyzw(rotation)
         self.base_orientation[...] = q_base[3:7]
         self.nu_e_oplus[...] = tick.nu_e_oplus
-        pack, offset = self.zeta
-        pack(buf, offset, tick.zeta)
+        self.zeta[...] = tick.zetas
         for view, name in zip(self.matrices, self.sources):
             view[...] = getattr(tick, name)
         pack, offset = self.residual
@@ -227,12 +248,14 @@ class OutputWriter:
         self.joint_names = tuple(joint_names)
         self.base_frame = base_frame
         self.byte_order = byte_order
-        self._conditioning = _Conditioning(base_frame, byte_order)
+        self._conditioning = None
         self._self_motion = None
         self._reduced = None
 
     def conditioning(self, tick, stamp_ns: int) -> bytes:
         """``Conditioning`` of ``tick``, stamped ``stamp_ns`` [ns]."""
+        if self._conditioning is None:
+            self._conditioning = _Conditioning(tick, self.base_frame, self.byte_order)
         return self._conditioning.write(tick, *divmod(stamp_ns, _NS))
 
     def self_motion(self, tick, stamp_ns: int) -> bytes:
