@@ -16,14 +16,17 @@ PYTEST_ARGS ?=
 DEMO_SECONDS ?= 20
 DEMO_OUTPUT ?= demo_output
 DEMO_PARAMS ?=
+ROBOT ?=
 DEMO_CONTROL_ARGS ?=
 
 .PHONY: help setup build test demo demo-control bench clean
 
 help:
 	@echo "make demo   simulator + dynamics node, live view, plots in demo_output/"
+	@echo "            ROBOT=baxter (or tiago_pro, talos, ...): that robot; two arms take turns"
 	@echo "make demo-control  simulator (torque mode) + dynamics node + coordinated controller:"
 	@echo "                   EE circle with PD alone, then with feed-forward; plots in demo_output/"
+	@echo "                   ROBOT=baxter: a circle with each hand"
 	@echo "make test   the whole test suite"
 	@echo "make bench  core and node benchmarks (ratios against a floor measured in the same run)"
 	@echo "make clean  remove .venv and the colcon build"
@@ -48,11 +51,12 @@ test: $(BUILD_STAMP)
 
 demo: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.demos.demo --seconds $(DEMO_SECONDS) --output $(DEMO_OUTPUT) \
-		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS))
+		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(if $(ROBOT),--robot $(ROBOT))
 
 demo-control: $(BUILD_STAMP)
 	$(ENV) python -m ffm_dynamics.demos.control_demo --output $(DEMO_OUTPUT) \
-		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(DEMO_CONTROL_ARGS)
+		$(if $(DEMO_PARAMS),--params-file $(DEMO_PARAMS)) $(if $(ROBOT),--robot $(ROBOT)) \
+		$(DEMO_CONTROL_ARGS)
 
 # All benches always run (the node's and the control loop's figures also when the core misses
 # its ratio); the status is the core's ratio target (bench_core.py) and the in-process cost

@@ -2,12 +2,13 @@
 """``make demo-control``: the closed loop in three processes, a live view, plots.
 
     python -m ffm_dynamics.demos.control_demo [--seconds 8] [--output demo_output]
-        [--params-file F] [--real-time] [--rate 200]
+        [--params-file F] [--robot NAME] [--real-time] [--rate 200]
 
 Runs the simulator in torque mode, the dynamics node and ``coordinated_controller`` twice,
-each time from rest at the home pose: the EE follows a circle of 5 cm in 4 s relative to the
-system CoM while the base attitude is held, first with the PD alone, then with the
-feed-forward, the same gains. By default in lockstep: the simulator runs as fast as
+each time from rest at the home pose: each EE follows a circle of 5 cm in 4 s relative to the
+system CoM (every other EE mirrored) while the base attitude is held, first with the PD
+alone, then with the feed-forward, the same gains. ``--robot NAME`` runs that robot (as
+``make demo``). By default in lockstep: the simulator runs as fast as
 possible and waits for the commands answering each state, so the loop closes with a hold of
 one period (1 / ``--rate``) whatever the machine's load; ``--real-time`` paces it to the
 wall clock instead, where three Python processes need a machine that keeps up with
@@ -27,7 +28,6 @@ from pathlib import Path
 import numpy as np
 import pinocchio as pin
 import rclpy
-from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from matplotlib.figure import Figure
 from nav_msgs.msg import Odometry
@@ -45,7 +45,15 @@ from ffm_dynamics.ros.stamps import stamp_to_ns
 from ffm_dynamics.runtime.cli import OneLineParser, exit_usage
 from ffm_dynamics_msgs.msg import ControllerState
 
-from .demo import MONITOR_QOS, REFRESH, Child, check_children, console_script
+from .demo import (
+    MONITOR_QOS,
+    REFRESH,
+    WIDTH,
+    Child,
+    check_children,
+    console_script,
+    node_parameters,
+)
 
 __all__ = ['main']
 
@@ -59,7 +67,8 @@ class Recorder:
     def __init__(self, node, robot):
         self.robot = robot
         self.data = robot.model.createData()
-        self.states = []  # (stamp, position error, orientation error, base error, base force)
+        # (stamp, position errors (3 m), orientation errors (3 m), base error, base force)
+        self.states = []
         self.momenta = []  # (stamp, linear (3), angular about the CoM (3)), world frame
         self.bases = {}
         self.joints_seen = 0
@@ -70,6 +79,11 @@ class Recorder:
         node.create_subscription(Odometry, 'base_state', self._base, MONITOR_QOS)
         node.create_subscription(JointState, 'joint_states', self._joints, MONITOR_QOS)
         node.create_subscription(DiagnosticArray, '/diagnostics', self._diagnostics, 10)
+
+    @property
+    def m(self):
+        """Number of end effectors."""
+        return self.robot.m
 
     def _state(self, msg):
         f = msg.base_force
@@ -89,7 +103,8 @@ class Recorder:
             return
         p, o = base.pose.pose.position, base.pose.pose.orientation
         lin, ang = base.twist.twist.linear, base.twist.twist.angular
-        q = np.concatenate(((p.x, p.y, p.z, o.x, o.y, o.z, o.w), msg.position))
+        q = self.robot.pinocchio_configuration(
+            np.concatenate(((p.x, p.y, p.z, o.x, o.y, o.z, o.w), msg.position)))
         v = np.concatenate(((lin.x, lin.y, lin.z, ang.x, ang.y, ang.z), msg.velocity))
         h = pin.computeCentroidalMomentum(self.robot.model, self.data, q, v)
         self.momenta.append((stamp_to_ns(msg.header.stamp), *h.linear, *h.angular))
@@ -100,21 +115,32 @@ class Recorder:
                 self.sim_status = {kv.key: kv.value for kv in status.values}
 
     def arrays(self):
-        """``(t, errors (T, 9), base force (T, 3), tm, momenta (Tm, 6))`` from the first tick."""
+        """``(t, position errors (T, m, 3), orientation errors (T, m, 3), base errors (T, 3),
+        base force (T, 3), tm, momenta (Tm, 6))`` from the first tick."""
         states = np.array(self.states)
-        start = states[0, 0]
+        start, m = states[0, 0], self.m
         momenta = np.array(self.momenta) if self.momenta else np.zeros((0, 7))
-        return ((states[:, 0] - start) * 1e-9, states[:, 1:10], states[:, 10:13],
+        t = (states[:, 0] - start) * 1e-9
+        position = states[:, 1:1 + 3 * m].reshape(-1, m, 3)
+        orientation = states[:, 1 + 3 * m:1 + 6 * m].reshape(-1, m, 3)
+        rest = states[:, 1 + 6 * m:]
+        return (t, position, orientation, rest[:, 0:3], rest[:, 3:6],
                 (momenta[:, 0] - start) * 1e-9, momenta[:, 1:])
 
 
+def _rms(t, position):
+    """RMS position error of the worst EE from half a period on [m]."""
+    late = position[t >= PERIOD / 2]
+    return float(np.sqrt(np.mean(np.sum(late ** 2, axis=2), axis=0)).max())
+
+
 def _angle(eps):
-    return 2.0 * np.arcsin(np.minimum(1.0, np.linalg.norm(eps, axis=1)))
+    return 2.0 * np.arcsin(np.minimum(1.0, np.linalg.norm(eps, axis=-1)))
 
 
-def _run(args, params, robot, feed_forward, stop):
+def _run(args, robot, feed_forward, stop):
     """One closed-loop run of ``args.seconds``; its Recorder, or None when interrupted."""
-    common = ['--ros-args', '--params-file', params]
+    common = node_parameters(args.params_file, args.robot)
     timing = ['-p', f'publish_rate:={args.rate}']
     if not args.real_time:
         timing += ['-p', 'real_time:=false', '-p', 'lockstep:=true']
@@ -148,11 +174,13 @@ def _run(args, params, robot, feed_forward, stop):
                 raise RuntimeError('the controller never answered')
             if time.monotonic() >= next_draw:
                 next_draw = time.monotonic() + REFRESH
-                line = (f'{label:<18} t = {elapsed:5.2f} / {args.seconds:g} s   '
+                errors = np.reshape(msg.position_error, (-1, 3)) if msg is not None else ()
+                line = (f'{label:<18} t {elapsed:5.2f} / {args.seconds:g} s  '
                         + ('waiting for the loop...' if msg is None else
-                           f'EE error {np.linalg.norm(msg.position_error) * 1e3:7.3f} mm   '
-                           f'base force {np.abs([msg.base_force.x, msg.base_force.y]).max():.1e}'
-                           f' N   clipped {msg.clipped}'))
+                           'EE error ' + ' '.join(f'{np.linalg.norm(e) * 1e3:6.2f}'
+                                                  for e in errors)
+                           + f' mm  base force {abs(msg.base_force.x):.0e} N'
+                           f'  clipped {msg.clipped}'))[:WIDTH]
                 if tty:
                     print(f'\r\x1b[2K{line}', end='', flush=True)
                 elif elapsed - last_line >= 1.0:
@@ -176,30 +204,36 @@ def _plots(runs, directory):
     paths = []
     fig = Figure(figsize=(11, 5))
     for i, (name, rec) in enumerate(runs.items()):
-        t, err, _, _, _ = rec.arrays()
+        t, position, _, _, _, _, _ = rec.arrays()
         ax = fig.add_subplot(1, 2, i + 1)
         w = 2.0 * np.pi / PERIOD
         target = RADIUS * np.stack((np.sin(w * t), 1.0 - np.cos(w * t)), axis=1)
         ax.plot(target[:, 0] * 1e3, target[:, 1] * 1e3, 'k--', lw=1, label='target')
-        ax.plot((target[:, 0] + err[:, 1]) * 1e3, (target[:, 1] + err[:, 2]) * 1e3, lw=1.2,
-                label='EE (relative to the CoM)')
-        rms = np.sqrt(np.mean(np.sum(err[t >= PERIOD / 2, 0:3] ** 2, axis=1)))
-        ax.set_title(f'{name}: RMS error {rms * 1e3:.3g} mm')
-        ax.set_xlabel('y - y0 [mm] (world)')
+        for k, frame in enumerate(rec.robot.ee_frames):
+            # Every other EE runs its circle mirrored in y: drawn unmirrored, over the target.
+            sign = -1.0 if k % 2 else 1.0
+            ax.plot((target[:, 0] + sign * position[:, k, 1]) * 1e3,
+                    (target[:, 1] + position[:, k, 2]) * 1e3, lw=1.2,
+                    label=f'{frame} (relative to the CoM)')
+        ax.set_title(f'{name}: RMS error {_rms(t, position) * 1e3:.3g} mm')
+        ax.set_xlabel('y - y0 [mm] (world; odd EEs mirrored)')
         ax.set_ylabel('z - z0 [mm] (world)')
         ax.set_aspect('equal')
         ax.legend(loc='upper right', fontsize=8)
-    fig.suptitle(f'EE circle ({RADIUS * 100:g} cm, {PERIOD:g} s) relative to the system CoM')
+    fig.suptitle(f'EE circles ({RADIUS * 100:g} cm, {PERIOD:g} s) relative to the system CoM')
     paths.append(directory / 'control_tracking.png')
     fig.savefig(paths[-1], dpi=110)
 
     fig = Figure(figsize=(11, 8))
     axes = [fig.add_subplot(3, 1, k + 1) for k in range(3)]
     for name, rec in runs.items():
-        t, err, _, _, _ = rec.arrays()
-        axes[0].semilogy(t, np.linalg.norm(err[:, 0:3], axis=1) * 1e3 + 1e-9, label=name)
-        axes[1].semilogy(t, _angle(err[:, 3:6]) + 1e-12, label=name)
-        axes[2].semilogy(t, _angle(err[:, 6:9]) + 1e-12, label=name)
+        t, position, orientation, base, _, _, _ = rec.arrays()
+        for k, frame in enumerate(rec.robot.ee_frames):
+            label = name if rec.m == 1 else f'{name}, {frame}'
+            axes[0].semilogy(t, np.linalg.norm(position[:, k], axis=1) * 1e3 + 1e-9,
+                             label=label)
+            axes[1].semilogy(t, _angle(orientation[:, k]) + 1e-12, label=label)
+        axes[2].semilogy(t, _angle(base) + 1e-12, label=name)
     for ax, label in zip(axes, ('EE position error [mm]', 'EE orientation error [rad]',
                                 'base attitude error [rad]')):
         ax.set_ylabel(label)
@@ -212,7 +246,7 @@ def _plots(runs, directory):
     fig = Figure(figsize=(11, 8))
     axes = [fig.add_subplot(3, 1, k + 1) for k in range(3)]
     for name, rec in runs.items():
-        t, _, force, tm, momenta = rec.arrays()
+        t, _, _, _, force, tm, momenta = rec.arrays()
         axes[0].plot(t, np.abs(force).max(axis=1), label=name)
         if len(tm):
             axes[1].plot(tm, np.linalg.norm(momenta[:, 0:3] - momenta[0, 0:3], axis=1),
@@ -239,7 +273,9 @@ def _parse(argv):
                         help='folder for the plots')
     parser.add_argument('--params-file', type=Path, default=None,
                         help='parameters of the three nodes (default: the installed '
-                        'config/ffm_dynamics.yaml)')
+                        'config/ROBOT.yaml if any, else config/ffm_dynamics.yaml)')
+    parser.add_argument('--robot', default='', help="the robot by name (sets robot:=NAME on "
+                        "the nodes; default: the parameter file's)")
     parser.add_argument('--real-time', action='store_true',
                         help='pace the simulator to the wall clock (default: lockstep, as '
                         'fast as possible with each state answered before the next)')
@@ -260,18 +296,20 @@ def main(argv=None):
     """Run the demo; see the module docstring."""
     args = _parse(argv)
     stop = stopping.init()
-    params = str(args.params_file or Path(
-        get_package_share_directory('ffm_dynamics')) / 'config' / 'ffm_dynamics.yaml')
+    params = node_parameters(args.params_file, args.robot)[2]
     # The simulator's robot, whose states the momenta are computed from.
     try:
-        robot = robot_from_values(values_from_file(params, 'sim_node', ROBOT_PARAMETERS))
+        values = values_from_file(params, 'sim_node', ROBOT_PARAMETERS)
+        if args.robot:
+            values['robot'] = args.robot
+        robot = robot_from_values(values)
     except (ParameterError, OSError, ValueError) as exc:
         rclpy.try_shutdown()
         exit_usage('ffm-demo-control', f'--params-file {params!r}: {exc}')
     runs = {}
     try:
         for feed_forward in (False, True):
-            recorder = _run(args, params, robot, feed_forward, stop)
+            recorder = _run(args, robot, feed_forward, stop)
             if recorder is None:
                 print('\ninterrupted: the nodes are stopped', flush=True)
                 break
@@ -285,9 +323,9 @@ def main(argv=None):
         return 0 if stop.requested else 1
     for name, rec in runs.items():
         s = rec.sim_status
-        t, err, force, _, _ = rec.arrays()
-        rms = np.sqrt(np.mean(np.sum(err[t >= PERIOD / 2, 0:3] ** 2, axis=1)))
-        print(f'{name}: {len(t)} ticks, RMS EE error {rms * 1e3:.3g} mm, largest base force '
+        t, position, _, _, force, _, _ = rec.arrays()
+        print(f'{name}: {len(t)} ticks, RMS EE error {_rms(t, position) * 1e3:.3g} mm (worst '
+              f'EE), largest base force '
               f'of the law {np.abs(force).max():.2g} N; loop delay (state published to its '
               f'commands received) p50 {s.get("loop_delay_p50_ms", "?")} ms, p95 '
               f'{s.get("loop_delay_p95_ms", "?")} ms, p99 {s.get("loop_delay_p99_ms", "?")} '

@@ -2,11 +2,14 @@
 """``make demo``: the simulator and the dynamics node as two processes, a live view, plots.
 
     python -m ffm_dynamics.demos.demo [--seconds 20] [--output demo_output] [--params-file F]
+        [--robot NAME]
 
-Starts ``sim_node`` (MuJoCo, the panda on a 100 kg bus tracking a pass near a singularity)
-and ``dynamics_node``, each a process of its own talking over DDS, watches the node's
-outputs for ``--seconds`` with a terminal view that refreshes five times a second, stops
-both (also on Ctrl-C), and writes the plots of :mod:`ffm_dynamics.figures.plots` to ``--output``.
+Starts ``sim_node`` (MuJoCo, by default the panda on a 100 kg bus tracking a pass near a
+singularity; with several end effectors the arms take turns) and ``dynamics_node``, each a
+process of its own talking over DDS, watches the node's outputs for ``--seconds`` with a
+terminal panel (80 columns, a row per EE) redrawn in place five times a second, stops both
+(also on Ctrl-C), and writes the plots of :mod:`ffm_dynamics.figures.plots` to ``--output``.
+``--robot NAME`` runs that robot, with the installed ``config/NAME.yaml`` when there is one.
 Exit status 0 when the node answered, 1 when it never did, 2 with one line for a bad argument
 or parameter (a node's own line).
 """
@@ -37,6 +40,7 @@ __all__ = ['main']
 MONITOR_QOS = QoSProfile(depth=200, reliability=ReliabilityPolicy.RELIABLE)
 REFRESH = 0.2  # live view period [s]
 STOP_TIMEOUT = 10.0  # [s] for a child to end after SIGINT, before SIGKILL
+WIDTH = 80  # [columns] of the live view
 
 
 class Child:
@@ -59,6 +63,17 @@ def console_script(name):
     return str(Path(get_package_prefix('ffm_dynamics')) / 'lib' / 'ffm_dynamics' / name)
 
 
+def node_parameters(params_file, robot):
+    """The ``--ros-args`` of every node: the parameter file (``params_file``, else the
+    installed ``config/ROBOT.yaml`` when ``robot`` has one, else ``config/ffm_dynamics.yaml``)
+    and, with ``robot``, ``robot:=ROBOT``."""
+    config = Path(get_package_share_directory('ffm_dynamics')) / 'config'
+    if params_file is None and robot and (config / f'{robot}.yaml').is_file():
+        params_file = config / f'{robot}.yaml'
+    args = ['--ros-args', '--params-file', str(params_file or config / 'ffm_dynamics.yaml')]
+    return args + (['-p', f'robot:={robot}'] if robot else [])
+
+
 def check_children(children, prog):
     """Raise ``RuntimeError`` with its output if a child has ended; a child that refused its
     arguments (exit 2) makes ``prog`` exit 2 with the child's one line."""
@@ -75,11 +90,13 @@ class Monitor:
 
     def __init__(self, node, namespace='/ffm_dynamics'):
         self.conditioning = {}
+        self.held = {}
         self.n_hat = {}
         self.zeta = {}
         self.joint_names = []
+        self.ee_frames = []
         self.latest = None
-        self.latest_zeta = 0.0
+        self.latest_zeta = ()
         self.count = 0
         node.create_subscription(Conditioning, f'{namespace}/conditioning', self._conditioning,
                                  MONITOR_QOS)
@@ -89,18 +106,25 @@ class Monitor:
                                  self._reduced, MONITOR_QOS)
 
     def _conditioning(self, msg):
-        self.conditioning[stamp_to_ns(msg.header.stamp)] = (
+        stamp = stamp_to_ns(msg.header.stamp)
+        self.conditioning[stamp] = (
             msg.sigma_g, msg.sigma_min_j, msg.tier, msg.sigma_c2, msg.sigma_c3)
+        self.held[stamp] = np.array(msg.ee_sigma_held, dtype=float)
+        self.ee_frames = list(msg.ee_frames)
         self.latest = msg
         self.count += 1
 
     def _self_motion(self, msg):
-        self.n_hat[stamp_to_ns(msg.header.stamp)] = np.array(msg.n_hat)
+        # The first self-motion direction: column 0 of the n x r basis (row-major).
+        n_hat = np.asarray(msg.n_hat.data, dtype=float).reshape(msg.n_hat.rows, msg.n_hat.cols)
+        first = n_hat[:, 0] if n_hat.shape[1] else np.zeros(0)
+        self.n_hat[stamp_to_ns(msg.header.stamp)] = first
         self.joint_names = list(msg.joint_names)
 
     def _reduced(self, msg):
-        self.zeta[stamp_to_ns(msg.header.stamp)] = msg.zeta
-        self.latest_zeta = msg.zeta
+        zeta = tuple(msg.zeta)
+        self.zeta[stamp_to_ns(msg.header.stamp)] = zeta[0] if zeta else 0.0
+        self.latest_zeta = zeta
 
     def tiers_seen(self):
         return sorted({Tier(row[2]).name for row in self.conditioning.values()},
@@ -112,14 +136,49 @@ class Monitor:
         stamps = sorted(set(self.conditioning) & set(self.n_hat) & set(self.zeta))
         rows = np.array([self.conditioning[s] for s in stamps])
         t = (np.array(stamps) - stamps[0]) * 1e-9
+        held = np.array([self.held[s] for s in stamps]).reshape(len(stamps), -1)
+        several = held.shape[1] > 1
         return save_plots(directory, t, rows[:, 0], rows[:, 1], rows[:, 2].astype(int),
                           rows[:, 3], rows[:, 4], np.array([self.n_hat[s] for s in stamps]),
                           np.array([self.zeta[s] for s in stamps]), self.joint_names,
-                          title='ffm_dynamics demo')
+                          title='ffm_dynamics demo', ee_sigma_held=held if several else None,
+                          ee_frames=self.ee_frames)
+
+
+def _speeds(zeta, room):
+    """The self-motion speeds as text of at most ``room`` characters."""
+    if not zeta:
+        return 'none (r = 0)'
+    text = ' '.join(f'{z:+.4f}' for z in zeta)
+    return text if len(text) <= room else text[:room - 4].rsplit(' ', 1)[0] + ' ...'
+
+
+def panel(elapsed, seconds, rate, monitor):
+    """The live view's lines, each at most :data:`WIDTH` characters: the run, sigma_G and
+    the tier, the self-motion speeds, then a row per EE (its block and held sigma_min, the
+    EE limiting sigma_G marked)."""
+    head = f'ffm_dynamics demo   t {elapsed:6.1f} / {seconds:g} s'
+    msg = monitor.latest
+    if msg is None:
+        return [f'{head}   waiting for the dynamics node...'[:WIDTH]]
+    tier = Tier(msg.tier).name.lower()
+    lines = [
+        f'{head}   ticks {monitor.count} ({rate:.0f}/s)',
+        f'sigma_G {msg.sigma_g:8.5f}  kappa {msg.kappa:9.1f}  sigma_min(J) '
+        f'{msg.sigma_min_j:8.5f}  {tier} ({msg.ticks_in_tier})',
+        f'thresholds c2 {msg.sigma_c2:g} c3 {msg.sigma_c3:g} lambda {msg.lambda_j:g}   zeta '
+        + _speeds(monitor.latest_zeta, WIDTH - 45),
+        f'{"end effector":<28} {"block sigma_min":>16} {"held sigma_min":>16}',
+    ]
+    for i, frame in enumerate(msg.ee_frames):
+        mark = '  <- limits sigma_G' if i == msg.limiting_ee and len(msg.ee_frames) > 1 else ''
+        lines.append(f'{frame[:28]:<28} {msg.ee_sigma_block[i]:16.5f} '
+                     f'{msg.ee_sigma_held[i]:16.5f}{mark}')
+    return [line[:WIDTH] for line in lines]
 
 
 class LiveView:
-    """A few lines redrawn in place on a terminal, one line a second otherwise."""
+    """The panel redrawn in place on a terminal; otherwise one line of it a second."""
 
     def __init__(self, seconds, stream=sys.stdout):
         self.seconds = seconds
@@ -136,27 +195,18 @@ class LiveView:
         if now - self.last_time >= 1.0:
             self.rate = (monitor.count - self.last_count) / (now - self.last_time)
             self.last_count, self.last_time = monitor.count, now
-        msg = monitor.latest
-        if msg is None:
-            lines = [f'ffm_dynamics demo  t = {elapsed:5.1f} / {self.seconds:g} s   '
-                     'waiting for the dynamics node...']
-        else:
-            tier = Tier(msg.tier).name
-            lines = [
-                f'ffm_dynamics demo  t = {elapsed:5.1f} / {self.seconds:g} s   '
-                f'ticks/s {self.rate:6.1f}   ticks {monitor.count}',
-                f'  sigma_G {msg.sigma_g:9.5f}   kappa {msg.kappa:10.1f}   '
-                f'sigma_min(J_oplus) {msg.sigma_min_j:9.5f}',
-                f'  tier    {tier:<7} (sigma_c2 {msg.sigma_c2:g}, sigma_c3 {msg.sigma_c3:g}, '
-                f'lambda {msg.lambda_j:g})   zeta {monitor.latest_zeta:+9.5f}',
-            ]
+        lines = panel(elapsed, self.seconds, self.rate, monitor)
         if self.tty:
             if self.drawn:
                 self.stream.write(f'\x1b[{self.drawn}F')
             self.stream.write(''.join(f'\x1b[2K{line}\n' for line in lines))
             self.drawn = len(lines)
         elif elapsed - self.last_line >= 1.0:
-            self.stream.write(' | '.join(line.strip() for line in lines) + '\n')
+            msg = monitor.latest
+            line = lines[0] if msg is None else (
+                f't {elapsed:5.1f} s  sigma_G {msg.sigma_g:.5f}  {Tier(msg.tier).name.lower()}'
+                '  held ' + ' '.join(f'{h:.4f}' for h in msg.ee_sigma_held))
+            self.stream.write(line[:WIDTH] + '\n')
             self.last_line = elapsed
         self.stream.flush()
 
@@ -168,7 +218,9 @@ def _parse(argv):
                         help='folder for the plots')
     parser.add_argument('--params-file', type=Path, default=None,
                         help='parameters of both nodes (default: the installed '
-                        'config/ffm_dynamics.yaml)')
+                        'config/ROBOT.yaml if any, else config/ffm_dynamics.yaml)')
+    parser.add_argument('--robot', default='', help="the robot by name (sets robot:=NAME on "
+                        "both nodes; default: the parameter file's)")
     args = parser.parse_args(argv)
     if args.params_file is not None and not args.params_file.is_file():
         parser.error(f'--params-file {str(args.params_file)!r}: no such file; allowed: a YAML '
@@ -189,9 +241,7 @@ class Demo:
         """Start both nodes and watch them for ``--seconds``; Ctrl-C or SIGTERM ends early."""
         # Every signal only asks: the nodes, in sessions of their own, are always stopped.
         stop = stopping.init()
-        params = str(self.args.params_file or Path(
-            get_package_share_directory('ffm_dynamics')) / 'config' / 'ffm_dynamics.yaml')
-        common = ['--ros-args', '--params-file', params]
+        common = node_parameters(self.args.params_file, self.args.robot)
         self.children.append(Child('sim_node', [console_script('sim_node'), *common]))
         self.children.append(Child('dynamics_node', [console_script('dynamics_node'), *common]))
         node = rclpy.create_node('ffm_demo_monitor')
