@@ -1,6 +1,7 @@
 # SPDX-License-Identifier: Apache-2.0
 """The loop closed through three processes over DDS: simulator (torque mode), dynamics node,
-coordinated controller.
+coordinated controller; the panda (one EE) in every scenario, baxter (two EEs, r = 2) in
+regulation.
 
 The simulator runs as fast as possible in lockstep: after publishing a state it waits for the
 two commands computed from it, so every state is answered by the command the law gives for it
@@ -73,7 +74,7 @@ def _quaternion(rotation):
 class Run:
     """One closed-loop run: the three processes, a listener, the record."""
 
-    def __init__(self, seconds, controller=(), sim=()):
+    def __init__(self, seconds, controller=(), sim=(), config=CONFIG):
         self.listener = Listener('closed_loop_test')
         for topic, kind in (('ffm_dynamics/reduced_dynamics', ReducedDynamics),
                             ('ffm_dynamics/conditioning', Conditioning),
@@ -85,14 +86,17 @@ class Run:
         self.target_pub = self.listener.publisher('coordinated_controller/ee_target',
                                                   PoseStamped)
         self.dynamics = Process(python_module('ffm_dynamics.nodes.dynamics_node', '--ros-args',
-                                              '--params-file', CONFIG))
+                                              '--params-file', config))
+        # The robot of the configuration, the gains of the test.
+        robot = [] if config == CONFIG else ['--params-file', config]
         self.controller = Process(python_module(
-            'ffm_dynamics.nodes.controller_node', '--ros-args', *_p(**GAINS, **dict(controller))))
+            'ffm_dynamics.nodes.controller_node', '--ros-args', *robot,
+            *_p(**GAINS, **dict(controller))))
         # The simulator last, once this listener hears the other two: it sees every tick.
         for topic in ('ffm_dynamics/reduced_dynamics', 'coordinated_controller/state'):
             self.listener.wait_for_publishers(topic, timeout=START_TIMEOUT)
         self.sim = Process(python_module(
-            'ffm_dynamics.nodes.sim_node', '--ros-args', '--params-file', CONFIG,
+            'ffm_dynamics.nodes.sim_node', '--ros-args', '--params-file', config,
             *_p(control_mode='torque', real_time=False, lockstep=True,
                 publish_rate=PUBLISH_RATE, duration=seconds, com_velocity=COM_VELOCITY,
                 **dict(sim))))
@@ -143,9 +147,9 @@ def _p(**params):
     return args
 
 
-def _errors(msg, p_d, r_ed, r_bd):
-    """EE position error [m], EE and base attitude errors [rad] of one tick."""
-    pose = msg.ee_pose_com
+def _errors(msg, p_d, r_ed, r_bd, ee=0):
+    """EE ``ee``'s position error [m], its attitude error and the base's [rad] of one tick."""
+    pose = msg.ee_poses_com[ee]
     e_p = float(np.linalg.norm(_vec(pose.position) - p_d))
     e_o = float(np.linalg.norm(pin.log3(r_ed.T @ _rotation(pose.orientation))))
     e_b = float(np.linalg.norm(pin.log3(r_bd.T @ _rotation(msg.base_orientation))))
@@ -245,15 +249,17 @@ def test_linear_momentum_is_constant_and_the_com_moves_in_a_straight_line(regula
 
 
 def _energy(msg, p_d, r_ed, r_bd):
-    """1/2 nu_breve^T M_breve nu_breve + 1/2 mu_k zeta^2 + V, V with the test's gains."""
-    m_breve = np.asarray(msg.m_breve.data).reshape(9, 9)
+    """1/2 nu_breve^T M_breve nu_breve + 1/2 zeta^T mu_K zeta + V, V with the test's gains."""
+    m_breve = np.asarray(msg.m_breve.data).reshape(msg.m_breve.rows, msg.m_breve.cols)
     m_hat = np.asarray(msg.m_hat.data).reshape(msg.m_hat.rows, msg.m_hat.cols)
+    zeta = np.asarray(msg.zeta)
+    mu_k = m_hat[m_hat.shape[0] - zeta.size:, m_hat.shape[0] - zeta.size:]
     nu = np.concatenate((_vec(msg.w_b), msg.nu_e_oplus))
     e_p, e_o, e_b = _errors(msg, p_d, r_ed, r_bd)
     potential = (0.5 * GAINS['k_position'] * e_p ** 2
                  + 2.0 * GAINS['k_orientation'] * (1.0 - math.cos(0.5 * e_o))
                  + 2.0 * GAINS['k_base'] * (1.0 - math.cos(0.5 * e_b)))
-    return 0.5 * nu @ m_breve @ nu + 0.5 * m_hat[-1, -1] * msg.zeta ** 2 + potential
+    return 0.5 * nu @ m_breve @ nu + 0.5 * zeta @ mu_k @ zeta + potential
 
 
 def _by_stamp(run, topic):
@@ -323,7 +329,7 @@ def test_feed_forward_tracks_the_circle_at_least_three_times_better_than_pd(trac
     rms = {}
     for ff, run in tracking.items():
         msgs, t = run.controlled('ffm_dynamics/reduced_dynamics')
-        p = np.array([_vec(m.ee_pose_com.position) for m in msgs])
+        p = np.array([_vec(m.ee_poses_com[0].position) for m in msgs])
         error = np.linalg.norm(p - _circle(t), axis=1)
         steady = t >= 2.0  # after the start's velocity step has died out
         assert steady.sum() > 100
@@ -387,3 +393,80 @@ def test_out_of_reach_goes_damped_and_frozen_stays_finite_and_recovers(out_of_re
           f'{sorted({x.name for x in tiers})}')
     assert tiers[-1] == Tier.EXACT
     assert final[0] < 5e-3 and final[1] < 0.05
+
+
+# baxter, both hands: each offset 5 cm and 0.1 rad (the right one along the mirror image of
+# the left's direction), the base 0.05 rad; its own configuration file (config/baxter.yaml).
+BAXTER_CONFIG = CONFIG.parent / 'baxter.yaml'
+BAXTER = load_robot('baxter', base_mass=100.0, base_com=[0.0, 0.0, 0.0],
+                    base_inertia=[10.0, 10.0, 10.0])
+BAXTER_MASS = float(sum(inertia.mass for inertia in BAXTER.model.inertias))
+
+
+def _baxter_targets():
+    data = BAXTER.model.createData()
+    q = np.concatenate(([0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0], HOME_CONFIGURATIONS['baxter']))
+    pin.framesForwardKinematics(BAXTER.model, data, q)
+    com = pin.centerOfMass(BAXTER.model, data, q)
+    targets = []
+    for i, fid in enumerate(BAXTER.ee_frame_ids):
+        mirror = np.array([1.0, -1.0 if i else 1.0, 1.0])
+        placement = data.oMf[fid]
+        targets.append((placement.translation - com + 0.05 * mirror * [0.6, -0.48, 0.64],
+                        placement.rotation @ pin.exp3(0.1 * mirror * [0.0, 0.6, 0.8])))
+    return targets
+
+
+BAXTER_TARGETS = _baxter_targets()
+BAXTER_SECONDS = 20.0
+
+
+@pytest.fixture(scope='module')
+def baxter_regulation():
+    # Longer than the panda's run: the controller's first answer may come seconds of
+    # simulated time after the simulator's start (the lockstep waits only so long for it),
+    # and the tests read 10 s from that answer on.
+    return Run(BAXTER_SECONDS, config=BAXTER_CONFIG, controller=dict(
+        feed_forward=False,
+        ee_position_target=[x for p, _ in BAXTER_TARGETS for x in p.tolist()],
+        ee_orientation_target=[x for _, r in BAXTER_TARGETS for x in _quaternion(r)],
+        base_attitude_target=_quaternion(R_BASE_TARGET))).run()
+
+
+def test_baxter_regulation_brings_both_hands_and_the_base_to_their_targets(baxter_regulation):
+    msgs, t = baxter_regulation.controlled('ffm_dynamics/reduced_dynamics')
+    assert len(msgs[0].ee_poses_com) == 2
+    errors = np.array([[_errors(m, p_d, r_d, R_BASE_TARGET, ee)
+                        for ee, (p_d, r_d) in enumerate(BAXTER_TARGETS)] for m in msgs])
+    np.testing.assert_allclose(errors[0], [(0.05, 0.1, 0.05)] * 2, rtol=1e-3)  # the offsets
+    late = t >= 10.0
+    assert late.sum() > 10, t[-1]
+    worst = errors[late].max(axis=(0, 1))
+    print(f'baxter errors after 10 s (worst hand): {worst[0] * 1e3:.3g} mm, {worst[1]:.3g} '
+          f'rad, base {worst[2]:.3g} rad')
+    # The one-arm test's thresholds, for each hand.
+    assert worst[0] < 1e-3 and worst[1] < 0.01 and worst[2] < 0.005
+    # And the two self-motion speeds, damped, have died out with the rest (rad/s scale).
+    zeta = np.array([m.zeta for m in msgs])
+    assert zeta.shape[1] == 2 and np.abs(zeta[late]).max() < 1e-2 * np.abs(zeta).max() + 1e-9
+
+
+def test_baxter_linear_momentum_is_constant_and_no_base_force_is_asked(baxter_regulation):
+    run = baxter_regulation
+    data = BAXTER.model.createData()
+    momenta = np.array([pin.computeCentroidalMomentum(BAXTER.model, data, q, v).linear
+                        for _, q, v in _sim_states(run)])
+    initial = BAXTER_MASS * np.array(COM_VELOCITY)
+    assert len(momenta) > 0.9 * BAXTER_SECONDS * PUBLISH_RATE
+    # As for the panda: the issue's 1e-6 relative, RK4's drift far below it.
+    assert np.abs(momenta - initial).max() <= 1e-6 * np.linalg.norm(initial)
+    msgs, _ = run.controlled('ffm_dynamics/reduced_dynamics')
+    ticks, _ = _consistent(run, msgs)
+    for m in ticks:
+        np.testing.assert_allclose(m.mass * _vec(m.v_c), initial, rtol=1e-6)
+    for wrench in run.topic('base_command'):
+        assert _vec(wrench.wrench.force).tolist() == [0.0, 0.0, 0.0]
+    states = run.topic('coordinated_controller/state')
+    assert all(len(s.position_error) == 6 and len(s.w_hat) == 20 for s in states)
+    assert max(np.abs(_vec(s.base_force)).max() for s in states) < 1e-12
+    assert int(run.sim_status().get('refused_total', '0')) == 0
