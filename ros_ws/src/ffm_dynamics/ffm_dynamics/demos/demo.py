@@ -163,7 +163,7 @@ def panel(elapsed, seconds, rate, monitor):
         return [f'{head}   waiting for the dynamics node...'[:WIDTH]]
     tier = Tier(msg.tier).name.lower()
     lines = [
-        f'{head}   ticks {monitor.count} ({rate:.0f}/s)',
+        f'{head}   ticks {monitor.count}, {rate:.0f} ticks/s',
         f'sigma_G {msg.sigma_g:8.5f}  kappa {msg.kappa:9.1f}  sigma_min(J) '
         f'{msg.sigma_min_j:8.5f}  {tier} ({msg.ticks_in_tier})',
         f'thresholds c2 {msg.sigma_c2:g} c3 {msg.sigma_c3:g} lambda {msg.lambda_j:g}   zeta '
@@ -204,8 +204,9 @@ class LiveView:
         elif elapsed - self.last_line >= 1.0:
             msg = monitor.latest
             line = lines[0] if msg is None else (
-                f't {elapsed:5.1f} s  sigma_G {msg.sigma_g:.5f}  {Tier(msg.tier).name.lower()}'
-                '  held ' + ' '.join(f'{h:.4f}' for h in msg.ee_sigma_held))
+                f't {elapsed:5.1f} s {self.rate:4.0f} ticks/s  sigma_G {msg.sigma_g:.5f}  '
+                f'{Tier(msg.tier).name.lower()}  held '
+                + ' '.join(f'{h:.4f}' for h in msg.ee_sigma_held))
             self.stream.write(line[:WIDTH] + '\n')
             self.last_line = elapsed
         self.stream.flush()
