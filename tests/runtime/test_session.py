@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 from rclpy.serialization import serialize_message
 
-from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore
+from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot
+from ffm_dynamics.core.robot import example_urdf
 from ffm_dynamics.runtime.health import Level
 from ffm_dynamics.runtime.session import Served, Session, Waiting
 from helpers import lapack_failure
@@ -150,3 +151,34 @@ def test_a_lapack_failure_is_counted_and_the_next_input_served(robot):
 def test_an_unknown_tick_mode_is_refused(core, robot):
     with pytest.raises(ValueError, match="tick_mode"):
         _session(core, robot, tick_mode="sometimes")
+
+
+def test_a_continuous_joint_s_position_is_its_angle_matched_by_name(robot):
+    """panda_joint7 made continuous (Pinocchio's (cos, sin) pair): the session reads its
+    JointState position, by name among permuted and extra joints, as the angle the core
+    takes; the angle and the angle plus 2 pi are one configuration, and both equal the
+    revolute panda's tick (the same kinematics and inertias: 1e-12 relative, round-off of
+    cos/sin and of the SVDs)."""
+    text = example_urdf("panda").read_text().replace(
+        '<joint name="panda_joint7" type="revolute">',
+        '<joint name="panda_joint7" type="continuous">')
+    continuous = load_robot(urdf_string=text, ee_frames=["panda_hand_tcp"],
+                            locked_joints=["panda_finger_joint1", "panda_finger_joint2"],
+                            base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
+    assert continuous.continuous_joints == (6,) and continuous.joint_names == robot.joint_names
+    q, v = state(robot)
+    reference = DynamicsCore(robot, **SUGGESTED_THRESHOLDS["panda"]).step(q, v)
+    for turns in (0, 1):
+        session = Session(DynamicsCore(continuous, **SUGGESTED_THRESHOLDS["panda"]),
+                          continuous.joint_names, world_frame="world", stale_timeout=0.1)
+        q_turned = q.copy()
+        q_turned[-1] += 2 * math.pi * turns
+        session.base_state(base_input(q_turned, v, T0))
+        served = session.joint_state(joint_input(continuous, q_turned, v, T0 + MS,
+                                                 order=[6, 0, 5, 1, 4, 2, 3],
+                                                 extra=[("panda_finger_joint1", 0.01, 0.0)]))
+        assert isinstance(served, Served), served
+        for name in ("gamma", "m_hat", "c_hat", "n_basis", "ee_positions_com"):
+            value, expected = getattr(served.tick, name), getattr(reference, name)
+            assert np.abs(value - expected).max() <= 1e-12 * max(1.0, np.abs(expected).max()), \
+                (turns, name)

@@ -29,7 +29,8 @@ class JointStateInput:
     """``header.stamp`` [ns]."""
     name: tuple
     position: np.ndarray
-    """[rad or m], one per name (unchecked here: :class:`JointStateReader` checks)."""
+    """[rad or m], one per name (unchecked here: :class:`JointStateReader` checks); a
+    continuous joint's is its angle [rad], any real number (the core takes it as it is)."""
     velocity: np.ndarray
     """[rad/s or m/s]."""
 
