@@ -9,6 +9,7 @@ from builtin_interfaces.msg import Time
 from visualization_msgs.msg import Marker, MarkerArray
 
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
+from ffm_dynamics.core.robot import example_urdf
 from ffm_dynamics.ros.markers import (
     SELF_MOTION_SECONDS,
     TIER_COLOURS,
@@ -196,3 +197,31 @@ def test_the_node_publishes_the_markers_of_its_tick():
     assert {m.header.frame_id for m in markers.values()} == {"world"}
     assert markers[2].color.g == pytest.approx(TIER_COLOURS[Tier.EXACT][1])
 
+
+
+def test_a_continuous_joint_s_markers_are_those_of_its_revolute_twin():
+    """panda_joint5 made continuous: the core's q carries its angle, the self-motion points
+    convert it to Pinocchio's (cos, sin); every marker equals the revolute panda's (same
+    kinematics and inertias: round-off of cos/sin, 1e-12)."""
+    text = example_urdf("panda").read_text().replace(
+        '<joint name="panda_joint5" type="revolute">',
+        '<joint name="panda_joint5" type="continuous">')
+    continuous = load_robot(urdf_string=text, ee_frames=["panda_hand_tcp"],
+                            locked_joints=["panda_finger_joint1", "panda_finger_joint2"],
+                            base_mass=100.0, base_com=[0.05, 0.0, 0.0],
+                            base_inertia=[10.0, 11.0, 12.0])
+    revolute = _loaded("panda")
+    assert continuous.continuous_joints == (4,)
+    (q, v), = random_states(revolute.model, 1, 3)
+    arrays = []
+    for robot in (continuous, revolute):
+        tick = _core(robot).step(q, v)
+        points = SelfMotionPoints(robot).motion(q, tick.k_basis)
+        arrays.append(build_markers(tick, q[0:3], q[3:7], "world", Time(), points).markers)
+    assert [m.id for m in arrays[0]] == [m.id for m in arrays[1]] == [0, 1, 2, 3, 4]
+    for a, b in zip(*arrays):
+        assert np.allclose(_position(a.pose.position), _position(b.pose.position), atol=TOL)
+        assert np.allclose([a.scale.x, a.scale.y, a.scale.z], [b.scale.x, b.scale.y, b.scale.z],
+                           rtol=0, atol=TOL)
+        for p, r in zip(a.points, b.points):
+            assert np.allclose(_position(p), _position(r), rtol=0, atol=TOL)

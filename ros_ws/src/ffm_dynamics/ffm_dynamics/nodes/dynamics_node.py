@@ -5,7 +5,7 @@ Inputs (relative names, remappable), best effort so that both reliable and best-
 publishers match:
 
 - ``joint_states`` (``sensor_msgs/JointState``): arm joints by name, any order, extra joints
-  ignored; position [rad] and velocity [rad/s] used.
+  ignored; position [rad or m; a continuous joint's angle] and velocity [rad/s or m/s] used.
 - ``base_state`` (``nav_msgs/Odometry``): base pose in the world, twist in the base frame
   (``child_frame_id``), i.e. Pinocchio's free-flyer velocity.
 
