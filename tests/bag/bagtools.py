@@ -65,6 +65,12 @@ def flatten(msg, prefix="") -> dict:
             out[prefix + name] = value
         elif len(value) and isinstance(value[0], str):
             out[prefix + name] = list(value)
+        elif len(value) and (hasattr(value[0], "get_fields_and_field_types")
+                             or is_dataclass(value[0])):
+            # A sequence of messages (ReducedDynamics.ee_poses_com): field paths per entry.
+            out[prefix + name + ".len"] = len(value)
+            for i, entry in enumerate(value):
+                out.update(flatten(entry, f"{prefix}{name}[{i}]."))
         else:
             out[prefix + name] = np.asarray(value, dtype=float)
     return out
