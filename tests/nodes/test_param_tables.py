@@ -10,9 +10,8 @@ import pytest
 from ffm_dynamics.nodes.param_tables import TABLES, main
 
 ROOT = Path(__file__).resolve().parents[2]
-# The main node's table in the README, the others in docs/parameters.md.
-DOCUMENT = {"dynamics_node": ROOT / "README.md", "sim_node": ROOT / "docs" / "parameters.md",
-            "coordinated_controller": ROOT / "docs" / "parameters.md"}
+# Every node's table in docs/parameters.md.
+DOCUMENT = dict.fromkeys(TABLES, ROOT / "docs" / "parameters.md")
 
 
 def _block(node, text):

@@ -2,9 +2,8 @@
 """The parameter tables of the docs, printed from the three nodes' declarations.
 
 ``python -m ffm_dynamics.nodes.param_tables`` prints each node's table between the markers
-that README.md (the dynamics node's) and docs/parameters.md (sim_node's, the controller's)
-hold it in. It lives beside the nodes so that it can import every node's table without a
-node importing it back.
+that docs/parameters.md holds it in. It lives beside the nodes so that it can import every
+node's table without a node importing it back.
 """
 
 import argparse
