@@ -38,7 +38,8 @@ def start_sim(*params):
 @pytest.fixture(scope='module')
 def panda_bus():
     """The simulator's default robot: the panda on the 100 kg bus of config/ffm_dynamics.yaml."""
-    return load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
+    return load_robot('panda', base_mass=100.0, base_com=[0.0, 0.0, 0.0],
+                      base_inertia=[10.0, 10.0, 10.0])
 
 
 @pytest.fixture
