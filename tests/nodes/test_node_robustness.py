@@ -87,7 +87,9 @@ def test_a_failing_lapack_routine_is_counted_and_the_next_input_served(tmp_path)
     trigger = tmp_path / "fail_lapack"
     command = [sys.executable, str(FAILING_LAPACK), str(trigger),
                "ffm_dynamics.nodes.dynamics_node", "--ros-args", "--params-file", str(CONFIG),
-               "-p", "diagnostics_period:=0.2"]
+               "-p", "diagnostics_period:=0.2", "-p", "backlog:=all"]
+    # backlog all: the three joint states below are sent at once, and a node slower than this
+    # loop (a loaded machine) would otherwise shed two of them for the newest and count one.
     driver = NodeDriver(command=command)
     try:
         ns = 3_000_000_000
