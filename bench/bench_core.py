@@ -1,17 +1,30 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Benchmark of the core's tick (``make bench``): step() per tier against the floor.
+"""Benchmark of the core's tick (``make bench``): step() per tier against the floor, per robot.
 
-The floor is what a tick cannot avoid, measured in the same run: the Pinocchio calls (crba,
-computeCoriolisMatrix, computeCentroidalMapTimeVariation, getFrameJacobian,
-getFrameJacobianTimeVariation) plus one SVD of J_oplus (full) and one of Gamma (values only),
-through the same LAPACK routines step() uses, called from Python. step() is the compiled tick;
-the target is TARGET x the floor in every tier. Also reported: the compiled floor (the same
-calls made inside the compiled tick, ``CompiledTick.unavoidable``) and the NumPy reference's
-step() (``ReferenceCore``). Prints medians and ratios for the panda on a 100 kg bus, and writes
-them to bench/results/core.json.
+Robots: panda (n 7, m 1), baxter (n 14, m 2), tiago_pro (n 15, m 2) and talos (n 28, m 2), each
+on the 100 kg bus of config/ffm_dynamics.yaml and config/baxter.yaml (inertia diag(10, 10, 10)
+kg m^2), with the panda's thresholds (config/baxter.yaml: they fit baxter too).
+
+The floor is what a tick cannot avoid, measured in the same run: the Pinocchio calls the core
+makes (crba, computeCoriolisMatrix, computeCentroidalMapTimeVariation, and per end effector
+getFrameJacobian and getFrameJacobianTimeVariation, LOCAL: docs/theory.md §Dynamics) plus the
+SVDs a tick needs, through the same LAPACK routines step() uses, called from Python: J_oplus
+(full) and Gamma (values); for m > 1 per EE its block (values), the other EEs' rows (full) and
+the held product (values); for r > 1 the r x r polar factor of the continuity rule. step() is
+the compiled tick; the target is TARGET x the floor in every tier the robot reaches among
+random configurations. Also reported: the compiled floor (the Pinocchio calls and the SVDs of
+J_oplus and Gamma made inside the compiled tick, ``CompiledTick.unavoidable``: for m > 1 it
+leaves out the per-EE SVDs) and the NumPy reference's step()
+(``ReferenceCore``); for the panda, the analytic Gamma_ext_dot against a central difference.
+
+Each figure is the best (lowest) of ``--rounds`` medians of ``--calls`` calls, the rounds of
+all robots interleaved, because the machine is shared: the best round is the one least
+disturbed. Writes bench/results/core.json with the machine (CPU model, cores, 1-minute load).
 """
 
+import argparse
 import json
+import os
 import platform
 import sys
 import time
@@ -27,56 +40,108 @@ from ffm_dynamics_core_cpp import CompiledTick
 
 TARGET = 1.5
 ROUNDS, CALLS = 7, 400
+ROBOTS = ('panda', 'baxter', 'tiago_pro', 'talos')
+BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
+THRESHOLDS = SUGGESTED_THRESHOLDS['panda']
+#: Random configurations tried per robot to find a state of each tier.
+SEARCH = 4000
 RESULTS = Path(__file__).resolve().parent / 'results' / 'core.json'
 
 
-def median_us(fn, timings):
-    """Append ``CALLS`` per-call timings of ``fn`` (microseconds) to ``timings``."""
+def machine():
+    """The machine of the run: CPU model (/proc/cpuinfo), cores, the 1-minute load."""
+    try:
+        model = next((line.split(':', 1)[1].strip() for line in
+                      Path('/proc/cpuinfo').read_text().splitlines()
+                      if line.startswith('model name')), 'unknown CPU')
+    except OSError:
+        model = 'unknown CPU'
+    return {'cpu': model, 'cores': os.cpu_count(), 'load_1min': os.getloadavg()[0]}
+
+
+def round_median_us(fn, calls):
+    """The median of ``calls`` per-call timings of ``fn`` [us]."""
     clock = time.perf_counter_ns
-    for _ in range(CALLS):
+    timings = np.empty(calls)
+    for k in range(calls):
         start = clock()
         fn()
-        timings.append((clock() - start) * 1e-3)
+        timings[k] = (clock() - start) * 1e-3
+    return float(np.median(timings))
 
 
-def tier_states(robot, thresholds):
-    """One (q, v) per tier, and a state of a higher tier to step before freezing."""
+def core_configuration(robot, q_pin):
+    """The core's ``q`` (7 + n, an angle per continuous joint) from Pinocchio's."""
+    out = []
+    for j, joint in enumerate(robot.model.joints[1:]):
+        part = q_pin[joint.idx_q:joint.idx_q + joint.nq]
+        out.extend([np.arctan2(part[1], part[0])] if joint.nq == 2 and j >= 1 else part)
+    return np.array(out)
+
+
+def tier_of(sigma):
+    if sigma >= THRESHOLDS['sigma_c2']:
+        return Tier.EXACT
+    return Tier.DAMPED if sigma >= THRESHOLDS['sigma_c3'] else Tier.FROZEN
+
+
+def tier_states(robot):
+    """One (q, v) per tier reached among :data:`SEARCH` random configurations (base at the
+    origin, random velocity), in the core's form."""
     model = robot.model
     rng = np.random.default_rng(0)
-    core = DynamicsCore(robot, **thresholds)
+    np.random.seed(0)  # pin.randomConfiguration draws from NumPy's global generator
+    core = DynamicsCore(robot, **THRESHOLDS)
     found = {}
-    while len(found) < 3:
-        q = pin.randomConfiguration(model)
+    for _ in range(SEARCH):
+        q = core_configuration(robot, pin.randomConfiguration(model))
         q[:3] = 0.0
         v = rng.standard_normal(model.nv)
         core.reset()
-        sigma = core.step(q, v).sigma_g
-        tier = (Tier.EXACT if sigma >= thresholds['sigma_c2'] else
-                Tier.DAMPED if sigma >= thresholds['sigma_c3'] else Tier.FROZEN)
-        found.setdefault(tier, (q, v))
+        found.setdefault(tier_of(core.step(q, v).sigma_g), (q, v))
+        if len(found) == 3:
+            break
     return found
 
 
-def floor_fn(robot, q, v):
-    """The unavoidable part of a tick, as a closure."""
-    model, data, fid = robot.model, robot.model.createData(), robot.ee_frame_id
-    core = DynamicsCore(robot, **SUGGESTED_THRESHOLDS['panda'])
-    tick = core.step(q, v)
+def floor_fn(robot, q, v, tick):
+    """The unavoidable part of a tick at (q, v), as a closure (the SVDs of ``tick``'s
+    matrices)."""
+    model, data, fids = robot.model, robot.model.createData(), robot.ee_frame_ids
+    q = robot.pinocchio_configuration(q)
+    m, r = robot.m, robot.r
     j_oplus, gamma = tick.j_oplus.copy(), tick.gamma.copy()
+    per_ee = []
+    if m > 1:
+        for i in range(m):
+            block = j_oplus[6 * i:6 * i + 6].copy()
+            others = np.delete(j_oplus, slice(6 * i, 6 * i + 6), axis=0)
+            held = block @ svd_full(others)[2][6 * m - 6:].T
+            per_ee.append((block, others, held))
+    # n_hat^T n_prev of the continuity rule: near the identity from one tick to the next.
+    rng = np.random.default_rng(1)
+    polar = np.linalg.qr(np.eye(r) + 0.01 * rng.standard_normal((r, r)))[0] if r > 1 else None
 
     def floor():
         pin.crba(model, data, q)
         pin.computeCoriolisMatrix(model, data, q, v)
         pin.computeCentroidalMapTimeVariation(model, data, q, v)
-        pin.getFrameJacobian(model, data, fid, pin.LOCAL)
-        pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
+        for fid in fids:
+            pin.getFrameJacobian(model, data, fid, pin.LOCAL)
+            pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
         svd_full(j_oplus)
         singular_values(gamma)
+        for block, others, held in per_ee:
+            singular_values(block)
+            svd_full(others)
+            singular_values(held)
+        if polar is not None:
+            svd_full(polar)
     return floor
 
 
 def gamma_ext_at(model, data, fid, q, n_ref):
-    """[Gamma; z_a^T] at q with the fewest calls a finite difference needs."""
+    """[Gamma; z_a^T] at q with the fewest calls a finite difference needs (one EE, r = 1)."""
     ag = pin.computeCentroidalMap(model, data, q)
     pin.computeJointJacobians(model, data, q)
     j_e = pin.getFrameJacobian(model, data, fid, pin.LOCAL)
@@ -97,90 +162,139 @@ def gamma_ext_at(model, data, fid, q, n_ref):
     return out
 
 
-def main():
-    """Measure, print the table, write the JSON."""
-    thresholds = SUGGESTED_THRESHOLDS['panda']
-    robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
-    model, fid = robot.model, robot.ee_frame_id
-    found = tier_states(robot, thresholds)
-    cores, references = {}, {}
-    for tier, (q, v) in found.items():
-        for kind, out in ((DynamicsCore, cores), (ReferenceCore, references)):
-            core = kind(robot, **thresholds)
-            if tier == Tier.FROZEN:
-                core.step(*found[Tier.EXACT])
-            assert core.step(q, v).tier == tier
-            out[tier] = core
-    q0, v0 = found[Tier.EXACT]
-    floor = floor_fn(robot, q0, v0)
-    compiled = CompiledTick(model, fid, tuple(Tier))
-    compiled.set_thresholds(thresholds['sigma_c2'], thresholds['sigma_c3'],
-                            thresholds['lambda_j'], 0.0)
-    compiled.step(q0, v0)  # the J_oplus and Gamma its floor's SVDs take
-    data = model.createData()
-    n_ref = cores[Tier.EXACT].step(q0, v0).n_hat
+def gamma_ext_dot_fns(robot, q0, v0, n_ref):
+    """The panda's extra figures: central difference of Gamma_ext, and the time-variation
+    calls beyond the centroidal map (with the map alone, to subtract)."""
+    model, fid, data = robot.model, robot.ee_frame_id, robot.model.createData()
     dt = 1e-6
 
-    def fd_gamma_ext_dot():
+    def fd():
         plus = gamma_ext_at(model, data, fid, pin.integrate(model, q0, v0 * dt), n_ref)
         minus = gamma_ext_at(model, data, fid, pin.integrate(model, q0, -v0 * dt), n_ref)
         return (plus - minus) / (2.0 * dt)
 
-    def analytic_pinocchio_part():
+    def dot_pin():
         pin.computeCentroidalMapTimeVariation(model, data, q0, v0)
         pin.getFrameJacobianTimeVariation(model, data, fid, pin.LOCAL)
 
-    def map_only():
-        pin.computeCentroidalMap(model, data, q0)
+    return {'fd': fd, 'dot_pin': dot_pin,
+            'map': lambda: pin.computeCentroidalMap(model, data, q0)}
 
-    steps = {t.name: (lambda c=cores[t], s=found[t]: c.step(*s)) for t in Tier}
-    steps.update({f'reference {t.name}': (lambda c=references[t], s=found[t]: c.step(*s))
-                  for t in Tier})
-    timings = {key: [] for key in ('floor', 'floor_compiled', 'fd', 'dot_pin', 'map', *steps)}
-    for _ in range(ROUNDS):
-        median_us(floor, timings['floor'])
-        median_us(lambda: compiled.unavoidable(q0, v0), timings['floor_compiled'])
-        for name, fn in steps.items():
-            median_us(fn, timings[name])
-        median_us(fd_gamma_ext_dot, timings['fd'])
-        median_us(analytic_pinocchio_part, timings['dot_pin'])
-        median_us(map_only, timings['map'])
-    med = {key: float(np.median(value)) for key, value in timings.items()}
 
-    print('ffm_dynamics core bench: panda on a 100 kg bus, median of '
-          f'{ROUNDS * CALLS} calls each, same run')
-    print(f'{"":<22}{"median [us]":>12}{"x floor":>10}')
-    print(f'{"floor":<22}{med["floor"]:>12.1f}{1.0:>10.2f}  (Pinocchio calls + SVDs, from Python)')
-    print(f'{"compiled floor":<22}{med["floor_compiled"]:>12.1f}'
-          f'{med["floor_compiled"] / med["floor"]:>10.2f}  (the same calls, in C++)')
+def setup(name):
+    """The timed closures of one robot, keyed by figure, and its sizes and tiers."""
+    robot = load_robot(name, **BUS)
+    found = tier_states(robot)
+    fns = {}
+    for tier, (q, v) in found.items():
+        for kind, prefix in ((DynamicsCore, ''), (ReferenceCore, 'reference ')):
+            core = kind(robot, **THRESHOLDS)
+            if tier == Tier.FROZEN:
+                higher = found.get(Tier.EXACT) or found.get(Tier.DAMPED)
+                if higher is None:
+                    break
+                core.step(*higher)
+            if core.step(q, v).tier != tier:
+                break
+            fns[prefix + tier.name] = (lambda c=core, s=(q, v): c.step(*s))
+    tiers = [t for t in Tier if t.name in fns and 'reference ' + t.name in fns]
+    q0, v0 = found[tiers[0]]
+    first = DynamicsCore(robot, **THRESHOLDS)
+    tick = first.step(q0, v0)
+    fns['floor'] = floor_fn(robot, q0, v0, tick)
+    compiled = CompiledTick(robot.model, tuple(robot.ee_frame_ids), tuple(Tier))
+    compiled.set_thresholds(THRESHOLDS['sigma_c2'], THRESHOLDS['sigma_c3'],
+                            THRESHOLDS['lambda_j'], 0.0)
+    q0_pin = robot.pinocchio_configuration(q0)
+    compiled.step(q0_pin, v0)  # the matrices its floor's SVDs take
+    fns['floor_compiled'] = lambda: compiled.unavoidable(q0_pin, v0)
+    if robot.m == 1 and robot.r == 1:
+        fns.update(gamma_ext_dot_fns(robot, q0_pin, v0, tick.n_hat))
+    sizes = {'n': robot.n, 'm': robot.m, 'r': robot.r}
+    return fns, sizes, [t.name for t in tiers]
+
+
+def report(name, sizes, tiers, best):
+    """Print one robot's table; return its ratios to the floor (step() and reference)."""
+    floor = best['floor']
+    print(f'\n{name} (n {sizes["n"]}, m {sizes["m"]}, r {sizes["r"]}); tiers reached: '
+          + ', '.join(tiers))
+    print(f'{"":<24}{"best [us]":>10}{"x floor":>10}')
+    print(f'{"floor":<24}{floor:>10.1f}{1.0:>10.2f}  (Pinocchio calls + SVDs, from Python)')
+    print(f'{"compiled floor":<24}{best["floor_compiled"]:>10.1f}'
+          f'{best["floor_compiled"] / floor:>10.2f}  (Pinocchio calls + J_oplus and Gamma'
+          ' SVDs, in C++)')
     ratios, reference_ratios = {}, {}
-    for tier in Tier:
-        ratios[tier.name] = med[tier.name] / med['floor']
-        verdict = 'ok' if ratios[tier.name] <= TARGET else f'OVER {TARGET:g}x'
-        print(f'{"step() " + tier.name:<22}{med[tier.name]:>12.1f}{ratios[tier.name]:>10.2f}'
-              f'  {verdict}')
-    for tier in Tier:
-        key = f'reference {tier.name}'
-        reference_ratios[tier.name] = med[key] / med['floor']
-        print(f'{"NumPy " + tier.name:<22}{med[key]:>12.1f}{reference_ratios[tier.name]:>10.2f}'
+    for tier in tiers:
+        ratios[tier] = best[tier] / floor
+        verdict = 'ok' if ratios[tier] <= TARGET else f'OVER {TARGET:g}x'
+        print(f'{"step() " + tier:<24}{best[tier]:>10.1f}{ratios[tier]:>10.2f}  {verdict}')
+    for tier in tiers:
+        value = best['reference ' + tier]
+        reference_ratios[tier] = value / floor
+        print(f'{"NumPy " + tier:<24}{value:>10.1f}{reference_ratios[tier]:>10.2f}'
               '  (ReferenceCore.step())')
-    analytic = med['dot_pin'] - med['map'] + med['EXACT'] - med['FROZEN']
-    print(f'{"Gamma_ext_dot FD":<22}{med["fd"]:>12.1f}'
-          '  (2 evaluations of Gamma_ext at q +- v dt)')
-    print(f'{"Gamma_ext_dot analytic":<22}{analytic:>12.1f}'
-          '  (time-variation calls beyond the map, + step() EXACT - FROZEN)')
-    RESULTS.parent.mkdir(parents=True, exist_ok=True)
-    RESULTS.write_text(json.dumps({
-        'robot': 'panda, 100 kg bus diag(10, 10, 10)', 'thresholds': thresholds,
-        'median_us': med, 'ratio_to_floor': ratios, 'target_ratio': TARGET,
-        'compiled_floor_ratio': med['floor_compiled'] / med['floor'],
-        'reference_ratio_to_floor': reference_ratios,
-        'gamma_ext_dot_us': {'finite_difference': med['fd'], 'analytic': analytic},
+    if 'fd' in best:
+        analytic = best['dot_pin'] - best['map'] + best[tiers[0]] - best.get('FROZEN', 0.0)
+        print(f'{"Gamma_ext_dot FD":<24}{best["fd"]:>10.1f}'
+              '  (2 evaluations of Gamma_ext at q +- v dt)')
+        if 'FROZEN' in best:
+            print(f'{"Gamma_ext_dot analytic":<24}{analytic:>10.1f}'
+                  '  (time-variation calls beyond the map, + step() EXACT - FROZEN)')
+    return ratios, reference_ratios
+
+
+def main(argv=None):
+    """Measure, print the tables, write the JSON; exit 1 when a ratio is over TARGET."""
+    parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
+    parser.add_argument('--rounds', type=int, default=ROUNDS,
+                        help=f'repeats; each figure is the best round median (default {ROUNDS})')
+    parser.add_argument('--calls', type=int, default=CALLS,
+                        help=f'calls per round and figure (default {CALLS})')
+    parser.add_argument('--robots', nargs='+', default=list(ROBOTS), metavar='ROBOT',
+                        help=f'robots to time (default: {" ".join(ROBOTS)})')
+    parser.add_argument('--results', type=Path, default=RESULTS, help='JSON file to write')
+    args = parser.parse_args(argv)
+    if args.rounds < 1:
+        parser.error(f'--rounds {args.rounds}: at least 1')
+    if args.calls < 1:
+        parser.error(f'--calls {args.calls}: at least 1')
+    for name in args.robots:
+        if name not in ROBOTS:
+            parser.error(f'--robots {name}: one of {", ".join(ROBOTS)}')
+    at_start = machine()
+    robots = {name: setup(name) for name in args.robots}
+    medians = {name: {key: [] for key in fns} for name, (fns, _, _) in robots.items()}
+    for _ in range(args.rounds):
+        for name, (fns, _, _) in robots.items():
+            for key, fn in fns.items():
+                medians[name][key].append(round_median_us(fn, args.calls))
+    at_end = machine()
+    print(f'ffm_dynamics core bench: on a 100 kg bus; each figure the best of {args.rounds} '
+          f'medians of {args.calls} calls, same run')
+    print(f'machine: {at_start["cpu"]}, {at_start["cores"]} cores, 1-minute load '
+          f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
+    out, met = {}, True
+    for name, (_, sizes, tiers) in robots.items():
+        best = {key: min(values) for key, values in medians[name].items()}
+        ratios, reference_ratios = report(name, sizes, tiers, best)
+        met = met and max(ratios.values()) <= TARGET
+        out[name] = {**sizes, 'tiers': tiers, 'best_us': best, 'round_medians_us':
+                     medians[name], 'ratio_to_floor': ratios,
+                     'compiled_floor_ratio': best['floor_compiled'] / best['floor'],
+                     'reference_ratio_to_floor': reference_ratios}
+    print(f'\ntarget: step() at most {TARGET:g}x the floor for every robot and tier: '
+          + ('met' if met else 'NOT met'))
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    args.results.write_text(json.dumps({
+        'bus': BUS, 'thresholds': THRESHOLDS, 'rounds': args.rounds, 'calls': args.calls,
+        'target_ratio': TARGET, 'met': met, 'robots': out,
+        'machine': {**at_start, 'load_1min_end': at_end['load_1min']},
         'python': platform.python_version(), 'pinocchio': pin.__version__,
-        'numpy': np.__version__, 'machine': platform.machine(),
+        'numpy': np.__version__, 'arch': platform.machine(),
     }, indent=2) + '\n')
-    print(f'wrote {RESULTS}')
-    return 0 if max(ratios.values()) <= TARGET else 1
+    print(f'wrote {args.results}')
+    return 0 if met else 1
 
 
 if __name__ == '__main__':
