@@ -214,12 +214,11 @@ private:
 const char * const kFieldNames[] = {
   "sigma_g", "sigma_max", "kappa", "sigma_min_j", "tier", "ticks_in_tier", "sigma_c2",
   "sigma_c3", "lambda_j", "frozen", "freeze_unavailable", "mass", "p_bc", "jbar_v", "v_c",
-  "nu_e_oplus", "zeta", "j_oplus", "j_oplus_inv", "gamma", "gamma_dot", "gamma_ext",
+  "nu_e_oplus", "j_oplus", "j_oplus_inv", "gamma", "gamma_dot", "gamma_ext",
   "gamma_ext_dot", "gamma_ext_inv", "m", "c", "m_hat", "c_hat", "m_breve", "c_breve", "c_c",
-  "decoupling_residual", "n_hat", "k_hat", "z_a", "mu_k", "ruler_alignment",
-  "ee_position_com", "ee_rotation", "ee_frames", "r", "ee_positions_com", "ee_rotations",
-  "ee_sigma_block", "ee_sigma_held", "limiting_ee", "n_basis", "k_basis", "z_basis",
-  "mu_k_matrix", "zetas", "ruler_sigma_min"};
+  "decoupling_residual", "ruler_alignment", "ee_frames", "r", "ee_positions_com",
+  "ee_rotations", "ee_sigma_block", "ee_sigma_held", "limiting_ee", "n_basis", "k_basis",
+  "z_basis", "mu_k_matrix", "zetas", "ruler_sigma_min"};
 constexpr int kFieldCount = sizeof(kFieldNames) / sizeof(kFieldNames[0]);
 
 // The EE frame indices: one int, or a sequence of them.
@@ -296,9 +295,6 @@ public:
       names.append(model_.frames[fid].name);
     }
     ee_frames_ = bp::tuple(names);
-    npy_intp zero[1] = {0};
-    empty_.reset(PyArray_SimpleNew(1, zero, NPY_DOUBLE));
-    make_read_only(empty_.get());
     j_e_.setZero(6, nv_);
     dj_e_.setZero(6, nv_);
     gamma_ext_.setZero(nv_, nv_);
@@ -768,7 +764,6 @@ private:
     put(d, i++, matrix_to_numpy(jb0_.rightCols(n_)));
     put(d, i++, vector_to_numpy(nu_.head(3)));
     put(d, i++, vector_to_numpy(nu_.tail(6 * m_)));
-    put(d, i++, PyFloat_FromDouble(r_ > 0 ? zetas_(0) : 0.0));
     put(d, i++, matrix_to_numpy(gamma_ext_.block(6, 6, 6 * m_, n_)));
     // The inverse and the basis of a frozen tick are those it froze, as objects.
     if (frozen) {
@@ -792,42 +787,29 @@ private:
     put(d, i++, matrix_to_numpy(c_hat_.block(3, 3, g_ - 3, g_ - 3)));
     put(d, i++, matrix_to_numpy(c_hat_.block(3, 0, g_ - 3, 3)));
     put(d, i++, PyFloat_FromDouble(residual_));
-    // n_hat, k_hat, z_a (fields 32-34) and n_basis, k_basis, z_basis (46-48).
-    PyObject * basis[6] = {nullptr, nullptr, nullptr, nullptr, nullptr, nullptr};
+    // n_basis, k_basis, z_basis: made here, put after the per-EE fields.
+    PyObject * basis[3] = {nullptr, nullptr, nullptr};
     bool shared = false;
     if (r_ == 0) {
-      basis[0] = basis[1] = basis[2] = empty_.get();
-      basis[3] = matrix_to_numpy(MatrixXd(n_, 0));
-      basis[4] = matrix_to_numpy(MatrixXd(nv_, 0));
-      basis[5] = matrix_to_numpy(MatrixXd(nv_, 0));
-      Py_INCREF(empty_.get());
-      Py_INCREF(empty_.get());
-      Py_INCREF(empty_.get());
+      basis[0] = matrix_to_numpy(MatrixXd(n_, 0));
+      basis[1] = matrix_to_numpy(MatrixXd(nv_, 0));
+      basis[2] = matrix_to_numpy(MatrixXd(nv_, 0));
     } else if (frozen) {
-      for (int k = 0; k < 6; ++k) {
+      for (int k = 0; k < 3; ++k) {
         basis[k] = freeze_objs_[k].get();
       }
       shared = true;
       n_prev_ = freeze_n_;
       has_n_prev_ = true;
     } else {
-      basis[0] = vector_to_numpy(n_basis_.col(0));
-      basis[1] = vector_to_numpy(k_basis_.col(0));
-      basis[2] = vector_to_numpy(z_basis_.col(0));
-      basis[3] = matrix_to_numpy(n_basis_);
-      basis[4] = matrix_to_numpy(k_basis_);
-      basis[5] = matrix_to_numpy(z_basis_);
+      basis[0] = matrix_to_numpy(n_basis_);
+      basis[1] = matrix_to_numpy(k_basis_);
+      basis[2] = matrix_to_numpy(z_basis_);
       remember_basis(basis);  // its own references: the dict takes the new arrays'
       n_prev_ = n_basis_;
       has_n_prev_ = true;
     }
-    for (int k = 0; k < 3; ++k) {
-      shared ? put_shared(d, i++, basis[k]) : put(d, i++, basis[k]);
-    }
-    put(d, i++, PyFloat_FromDouble(r_ > 0 ? m_hat_(g_, g_) : 0.0));
     put(d, i++, PyFloat_FromDouble(alignment_));
-    put(d, i++, vector_to_numpy(positions_.row(0).transpose()));
-    put(d, i++, matrix_to_numpy(rotations_[0]));
     put_shared(d, i++, ee_frames_.ptr());
     put(d, i++, PyLong_FromLong(static_cast<long>(r_)));
     put(d, i++, matrix_to_numpy(positions_));
@@ -835,7 +817,7 @@ private:
     put(d, i++, vector_to_numpy(block_));
     put(d, i++, vector_to_numpy(held_));
     put(d, i++, PyLong_FromLong(static_cast<long>(limiting_)));
-    for (int k = 3; k < 6; ++k) {
+    for (int k = 0; k < 3; ++k) {
       shared ? put_shared(d, i++, basis[k]) : put(d, i++, basis[k]);
     }
     put(d, i++, matrix_to_numpy(m_hat_.bottomRightCorner(r_, r_)));
@@ -860,12 +842,12 @@ private:
     freeze_lambda_ = lambda_now_;
   }
 
-  void remember_basis(PyObject * const arrays[6])
+  void remember_basis(PyObject * const arrays[3])
   {
     if (freeze_unavailable_) {
       return;
     }
-    for (int k = 0; k < 6; ++k) {
+    for (int k = 0; k < 3; ++k) {
       make_read_only(arrays[k]);
       Py_INCREF(arrays[k]);
       freeze_objs_[k].reset(arrays[k]);
@@ -884,7 +866,6 @@ private:
   bp::object tiers_[3];
   bp::object keys_[kFieldCount];
   bp::object ee_frames_;
-  Ref empty_;
 
   double sigma_c2_ = 0.0, sigma_c3_ = 0.0, lambda_j_ = 1.0, hysteresis_ = 0.0;
   int tier_ = -1, ticks_in_tier_ = 0, tier_now_ = kExact;
@@ -907,7 +888,7 @@ private:
   double freeze_lambda_ = 0.0;
   MatrixXd freeze_n_, freeze_k_, freeze_z_;
   Ref freeze_j_inv_obj_;
-  Ref freeze_objs_[6];  // n_hat, k_hat, z_a, n_basis, k_basis, z_basis
+  Ref freeze_objs_[3];  // n_basis, k_basis, z_basis
 };
 
 void * import_numpy()

@@ -198,20 +198,14 @@ class Reduced:
 @_positional
 @dataclass(frozen=True)
 class Freeze:
-    """What the frozen tier reuses: the last higher tier's inverse, damping and basis.
-
-    Read-only arrays; ``n_hat``, ``k_hat``, ``z_a`` are the first columns of the bases (views),
-    ``(0,)`` for r = 0.
-    """
+    """What the frozen tier reuses: the last higher tier's inverse, damping and basis
+    (read-only arrays)."""
 
     j_inv: np.ndarray
     lambda_j: float
     n_basis: np.ndarray
     k_basis: np.ndarray
     z_basis: np.ndarray
-    n_hat: np.ndarray
-    k_hat: np.ndarray
-    z_a: np.ndarray
 
 
 class _Layout:
@@ -577,29 +571,21 @@ class ReferenceCore:
                                       freeze)
             reduced = reduced_dynamics(layout, maps, spectrum, j_inverse.j_pinv, ruler)
             n_basis, k_basis, z_basis = ruler.n_basis, ruler.k_basis, ruler.z_basis
-            if frozen:
-                n_hat, k_hat, z_a = freeze.n_hat, freeze.k_hat, freeze.z_a
-            else:
-                n_hat, k_hat, z_a = n_basis[:, 0], k_basis[:, 0], z_basis[:, 0]
             alignment, sigma_alpha = ruler.alignment, ruler.sigma_min
             zetas = z_basis.T.dot(v)
             mu_k_matrix = reduced.m_hat[g:, g:]
-            mu_k, zeta = float(mu_k_matrix[0, 0]), float(zetas[0])
             self._n_prev = n_basis
         else:
             reduced = reduced_dynamics(layout, maps, spectrum, j_inverse.j_pinv, None)
             n_basis, k_basis = layout.empty_basis
             z_basis = k_basis
-            n_hat = k_hat = z_a = _EMPTY
             zetas, mu_k_matrix = _EMPTY, reduced.m_hat[g:, g:]
-            mu_k = zeta = 0.0
             alignment = sigma_alpha = 1.0
         j_inv = j_inverse.j_inv
         if not frozen and not spectrum.freeze_unavailable:
-            for arr in (j_inv, n_basis, k_basis, z_basis, n_hat, k_hat, z_a):
+            for arr in (j_inv, n_basis, k_basis, z_basis):
                 arr.setflags(write=False)
-            self._freeze = Freeze.make(j_inv, j_inverse.lambda_j, n_basis, k_basis, z_basis,
-                                       n_hat, k_hat, z_a)
+            self._freeze = Freeze.make(j_inv, j_inverse.lambda_j, n_basis, k_basis, z_basis)
         if tier == self._tier:
             self._ticks_in_tier += 1
         else:
@@ -615,16 +601,14 @@ class ReferenceCore:
             'sigma_c3': th.sigma_c3, 'lambda_j': j_inverse.lambda_j, 'frozen': frozen,
             'freeze_unavailable': spectrum.freeze_unavailable, 'mass': self._mass,
             'p_bc': maps.p_bc, 'jbar_v': jb[0, :, 6:], 'v_c': nu[:3],
-            'nu_e_oplus': nu[6:], 'zeta': zeta, 'j_oplus': gamma[6:, 6:],
+            'nu_e_oplus': nu[6:], 'j_oplus': gamma[6:, 6:],
             'j_oplus_inv': j_inv, 'gamma': gamma, 'gamma_dot': gamma_dot,
             'gamma_ext': gamma_ext, 'gamma_ext_dot': maps.ext[1],
             'gamma_ext_inv': reduced.gamma_ext_inv, 'm': maps.mass_matrix,
             'c': maps.coriolis, 'm_hat': m_hat, 'c_hat': c_hat,
             'm_breve': m_hat[3:g, 3:g], 'c_breve': c_hat[3:g, 3:g],
             'c_c': c_hat[3:g, :3], 'decoupling_residual': reduced.decoupling_residual,
-            'n_hat': n_hat, 'k_hat': k_hat, 'z_a': z_a, 'mu_k': mu_k,
-            'ruler_alignment': alignment, 'ee_position_com': maps.ee_positions_com[0],
-            'ee_rotation': maps.ee_rotations[0], 'ee_frames': self._frames, 'r': r,
+            'ruler_alignment': alignment, 'ee_frames': self._frames, 'r': r,
             'ee_positions_com': maps.ee_positions_com, 'ee_rotations': maps.ee_rotations,
             'ee_sigma_block': ees.block, 'ee_sigma_held': ees.held,
             'limiting_ee': ees.limiting, 'n_basis': n_basis, 'k_basis': k_basis,

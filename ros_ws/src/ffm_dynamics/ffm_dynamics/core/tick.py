@@ -23,14 +23,15 @@ class Tick:
     Frames: ``w`` world (inertial), ``b`` base, ``c`` system CoM with world orientation,
     ``e_i`` end effector i. Velocities in Pinocchio's free-flyer convention (base twist in
     the base frame). SI units. Arrays are float64 and new on every tick, except that a
-    frozen tick returns the very (read-only) ``j_oplus_inv``, ``n_hat``, ``k_hat``, ``z_a``,
-    ``n_basis``, ``k_basis`` and ``z_basis`` of the tick it froze; fields of one tick may
-    share memory. Treat them all as read-only. Every field is finite.
+    frozen tick returns the very (read-only) ``j_oplus_inv``, ``n_basis``, ``k_basis`` and
+    ``z_basis`` of the tick it froze; fields of one tick may share memory. Treat them all as
+    read-only. Every field is finite.
 
-    The fields named for one EE or one self-motion vector (``nu_e_oplus`` aside, which
-    stacks the EEs) keep their single-EE meaning: ``ee_position_com`` and ``ee_rotation``
-    are those of the first EE; ``n_hat``, ``k_hat``, ``z_a``, ``zeta`` and ``mu_k`` are the
-    first column (entry) of their general counterparts, which is all of them when r = 1.
+    The properties named for one EE or one self-motion vector keep their single-EE meaning,
+    derived from the general fields: ``ee_position_com`` and ``ee_rotation`` are those of the
+    first EE; ``n_hat``, ``k_hat``, ``z_a``, ``zeta`` and ``mu_k`` the first column (entry)
+    of ``n_basis``, ``k_basis``, ``z_basis``, ``zetas`` and ``mu_k_matrix``, which is all of
+    them when r = 1 (empty, or 0, when r = 0).
     """
 
     sigma_g: float
@@ -64,8 +65,6 @@ class Tick:
     nu_e_oplus: np.ndarray
     """(6 m,) EE twists about the CoM, stacked in EE order; each [linear; angular] in its
     frame e_i [m/s, rad/s]."""
-    zeta: float
-    """First self-motion speed ``zetas[0]`` (0 for r = 0)."""
     j_oplus: np.ndarray
     """(6 m, n) stacked circumcentroidal EE Jacobian [J_oplus_1; ...; J_oplus_m]."""
     j_oplus_inv: np.ndarray
@@ -96,22 +95,9 @@ class Tick:
     """(3 + 6 m, 3) coupling of v_c into the breve block (zero up to round-off)."""
     decoupling_residual: float
     """Largest |entry| of m_hat's off-diagonal blocks / largest |entry| of m_hat."""
-    n_hat: np.ndarray
-    """(n,) first self-motion direction n_basis[:, 0] ((0,) for r = 0)."""
-    k_hat: np.ndarray
-    """(N,) k_basis[:, 0] = [-Jbar_v n_hat; 0; n_hat], Gamma k_hat = 0 ((0,) for r = 0)."""
-    z_a: np.ndarray
-    """(N,) z_basis[:, 0]; for r = 1 the mass-weighted ruler M k_hat / mu_k ((0,) for
-    r = 0)."""
-    mu_k: float
-    """m_hat[G, G] = mu_k_matrix[0, 0]: k_hat^T M k_hat unless frozen (0 for r = 0)."""
     ruler_alignment: float
     """For r = 1, z_a^T k(q), k(q) the current self-motion vector (signed); for r > 1,
     ``ruler_sigma_min``; 1 unless frozen, and for r = 0."""
-    ee_position_com: np.ndarray
-    """(3,) p_e1 - p_c: the first EE's origin from the system CoM, world axes [m]."""
-    ee_rotation: np.ndarray
-    """(3, 3) R_we1: the first EE frame's orientation in the world."""
     ee_frames: tuple
     """(m,) names of the EE frames, in the order of the row blocks."""
     r: int
@@ -142,6 +128,46 @@ class Tick:
     """sigma_min(Z_a^T K_hat(q)) (r x r), K_hat(q) the current basis: 1 unless frozen (1 for
     r = 0). Gamma_ext is invertible iff it is not zero."""
 
+    @property
+    def n_hat(self) -> np.ndarray:
+        """(n,) first self-motion direction n_basis[:, 0] ((0,) for r = 0)."""
+        return self.n_basis[:, 0] if self.r else _NO_VECTOR
+
+    @property
+    def k_hat(self) -> np.ndarray:
+        """(N,) k_basis[:, 0] = [-Jbar_v n_hat; 0; n_hat], Gamma k_hat = 0 ((0,) for r = 0)."""
+        return self.k_basis[:, 0] if self.r else _NO_VECTOR
+
+    @property
+    def z_a(self) -> np.ndarray:
+        """(N,) z_basis[:, 0]; for r = 1 the mass-weighted ruler M k_hat / mu_k ((0,) for
+        r = 0)."""
+        return self.z_basis[:, 0] if self.r else _NO_VECTOR
+
+    @property
+    def zeta(self) -> float:
+        """First self-motion speed ``zetas[0]`` (0 for r = 0)."""
+        return float(self.zetas[0]) if self.r else 0.0
+
+    @property
+    def mu_k(self) -> float:
+        """m_hat[G, G] = mu_k_matrix[0, 0]: k_hat^T M k_hat unless frozen (0 for r = 0)."""
+        return float(self.mu_k_matrix[0, 0]) if self.r else 0.0
+
+    @property
+    def ee_position_com(self) -> np.ndarray:
+        """(3,) p_e1 - p_c: the first EE's origin from the system CoM, world axes [m]."""
+        return self.ee_positions_com[0]
+
+    @property
+    def ee_rotation(self) -> np.ndarray:
+        """(3, 3) R_we1: the first EE frame's orientation in the world."""
+        return self.ee_rotations[0]
+
+
+_NO_VECTOR = np.zeros(0)
+_NO_VECTOR.setflags(write=False)
+
 
 _new = object.__new__
 _setattr = object.__setattr__
@@ -151,7 +177,7 @@ def tick_from_fields(fields):
     """The :class:`Tick` equal to ``Tick(**fields)``; ``fields`` must name every field once.
 
     The generated ``__init__`` of a frozen dataclass pays an ``object.__setattr__`` per field,
-    about 8 us for the 52 fields; here the dict (which the caller gives up) becomes the
+    about 7 us for the 45 fields; here the dict (which the caller gives up) becomes the
     instance's ``__dict__`` in one call.
     """
     tick = _new(Tick)
