@@ -24,7 +24,6 @@ disturbed. Writes bench/results/core.json with the machine (CPU model, cores, 1-
 
 import argparse
 import json
-import os
 import platform
 import sys
 import time
@@ -32,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
+from machine import machine
 
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
 from ffm_dynamics.core.linalg import singular_values, svd_full
@@ -46,17 +46,6 @@ THRESHOLDS = SUGGESTED_THRESHOLDS['panda']
 #: Random configurations tried per robot to find a state of each tier.
 SEARCH = 4000
 RESULTS = Path(__file__).resolve().parent / 'results' / 'core.json'
-
-
-def machine():
-    """The machine of the run: CPU model (/proc/cpuinfo), cores, the 1-minute load."""
-    try:
-        model = next((line.split(':', 1)[1].strip() for line in
-                      Path('/proc/cpuinfo').read_text().splitlines()
-                      if line.startswith('model name')), 'unknown CPU')
-    except OSError:
-        model = 'unknown CPU'
-    return {'cpu': model, 'cores': os.cpu_count(), 'load_1min': os.getloadavg()[0]}
 
 
 def round_median_us(fn, calls):

@@ -57,6 +57,7 @@ from pathlib import Path
 
 import numpy as np
 import rclpy
+from machine import machine as run_machine
 from nav_msgs.msg import Odometry
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -430,17 +431,6 @@ IO_PAIRS = {f'io_relay_{executor}': 'dynamics' if executor == 'lean' else f'dyna
             for executor in EXECUTORS}
 
 
-def _machine():
-    """The machine of the run: CPU model (/proc/cpuinfo), cores, the 1-minute load."""
-    try:
-        model = next((line.split(':', 1)[1].strip() for line in
-                      Path('/proc/cpuinfo').read_text().splitlines()
-                      if line.startswith('model name')), 'unknown CPU')
-    except OSError:
-        model = 'unknown CPU'
-    return {'cpu': model, 'cores': os.cpu_count(), 'load_1min': os.getloadavg()[0]}
-
-
 def _io_verdicts(rows):
     """Per executor, the node's ratios to the I/O relay's and whether each target is met."""
     verdicts = {}
@@ -571,7 +561,7 @@ def main():
         runs['tuned'] = {'relay': [script, 'relay', str(priority), str(latency)],
                          'dynamics': [*every, '-p', f'thread_priority:={priority}',
                                       '-p', f'cpu_dma_latency:={latency}']}
-    machine = _machine()
+    machine = run_machine()
     results = {'rate_hz': args.rate, 'seconds': args.seconds,
                'tuning': ', '.join(tuning) or 'none', 'machine': machine}
     print(f'node benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '

@@ -88,6 +88,16 @@ def _assert_base_is_the_input(reduced, q, v):
                                rtol=TOL, atol=TOL)
 
 
+def _core_tick(core, driver, k, probe, q, v):
+    """The core's tick of the state ``(q, v)`` the node ticked as its ``k``-th, the core first
+    brought to the node's history on ``k == 0`` (the node's answers to the ``probe`` state
+    ``(q, v)`` of its start-up)."""
+    if k == 0:
+        for _ in range(driver.probe_answers()):
+            core.step(*probe)
+    return core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
+
+
 def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
     robot, core = _config_core()
     driver = NodeDriver()
@@ -99,10 +109,7 @@ def test_outputs_equal_the_core_tick_and_carry_the_joint_state_stamp():
             msg = joint_state(robot.joint_names, q, v, ns, order=[6, 0, 5, 1, 4, 2, 3],
                               extra=[("panda_finger_joint1", 0.01, 0.0)])
             out = driver.tick(msg)
-            if k == 0:
-                for _ in range(driver.probe_answers()):
-                    core.step(PROBE_Q, PROBE_V)
-            tick = core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
+            tick = _core_tick(core, driver, k, (PROBE_Q, PROBE_V), q, v)
             _assert_outputs_equal(out, tick)
             _assert_base_is_the_input(out["reduced_dynamics"], q, v)
             for o in out.values():
@@ -125,11 +132,7 @@ def test_six_joint_arm_outputs_over_dds():
             ns = T0 + k * DT
             driver.base(odometry(q, v, ns))
             out = driver.tick(joint_state(robot.joint_names, q, v, ns))
-            if k == 0:
-                for _ in range(driver.probe_answers()):
-                    core.step(probe_q, np.zeros(12))
-            _assert_outputs_equal(out, core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:],
-                                                                 v[6:])))
+            _assert_outputs_equal(out, _core_tick(core, driver, k, (probe_q, np.zeros(12)), q, v))
             s = out["self_motion"]
             assert s.r == 0 and len(s.n_hat.data) == len(s.k_hat.data) == len(s.z_a.data) == 0
             assert list(s.joint_names) == list(robot.joint_names)
@@ -160,10 +163,7 @@ def test_two_arm_outputs_over_dds():
             ns = T0 + k * DT
             driver.base(odometry(q, v, ns, child=robot.base_frame))
             out = driver.tick(joint_state(robot.joint_names, q, v, ns))
-            if k == 0:
-                for _ in range(driver.probe_answers()):
-                    core.step(probe_q, probe_v)
-            tick = core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
+            tick = _core_tick(core, driver, k, (probe_q, probe_v), q, v)
             _assert_outputs_equal(out, tick)
             _assert_base_is_the_input(out["reduced_dynamics"], q, v)
             tiers.add(tick.tier)

@@ -23,7 +23,6 @@ import os
 import signal
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -50,7 +49,9 @@ from .demo import (
     REFRESH,
     WIDTH,
     Child,
+    add_node_arguments,
     check_children,
+    check_params_file,
     console_script,
     node_parameters,
 )
@@ -269,13 +270,7 @@ def _parse(argv):
     parser = OneLineParser(prog='ffm-demo-control', description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=8.0,
                         help='simulated time of each of the two runs [s]')
-    parser.add_argument('--output', type=Path, default=Path('demo_output'),
-                        help='folder for the plots')
-    parser.add_argument('--params-file', type=Path, default=None,
-                        help='parameters of the three nodes (default: the installed '
-                        'config/ROBOT.yaml if any, else config/ffm_dynamics.yaml)')
-    parser.add_argument('--robot', default='', help="the robot by name (sets robot:=NAME on "
-                        "the nodes; default: the parameter file's)")
+    add_node_arguments(parser, 'the three nodes')
     parser.add_argument('--real-time', action='store_true',
                         help='pace the simulator to the wall clock (default: lockstep, as '
                         'fast as possible with each state answered before the next)')
@@ -286,9 +281,7 @@ def _parse(argv):
         parser.error(f'--seconds {args.seconds:g}: must be > 0')
     if not 1.0 <= args.rate <= 10000.0:
         parser.error(f'--rate {args.rate:g}: must be in [1, 10000] Hz')
-    if args.params_file is not None and not args.params_file.is_file():
-        parser.error(f'--params-file {str(args.params_file)!r}: no such file; allowed: a YAML '
-                     'parameter file of the three nodes')
+    check_params_file(parser, args, 'the three nodes')
     return args
 
 

@@ -74,6 +74,25 @@ def node_parameters(params_file, robot):
     return args + (['-p', f'robot:={robot}'] if robot else [])
 
 
+def add_node_arguments(parser, nodes):
+    """``--output``, ``--params-file`` and ``--robot``, as both demos take them; ``nodes``
+    names the nodes they start (``'both nodes'``, ``'the three nodes'``)."""
+    parser.add_argument('--output', type=Path, default=Path('demo_output'),
+                        help='folder for the plots')
+    parser.add_argument('--params-file', type=Path, default=None,
+                        help=f'parameters of {nodes} (default: the installed '
+                        'config/ROBOT.yaml if any, else config/ffm_dynamics.yaml)')
+    parser.add_argument('--robot', default='', help="the robot by name (sets robot:=NAME on "
+                        f"{nodes}; default: the parameter file's)")
+
+
+def check_params_file(parser, args, nodes):
+    """Refuse (one line, exit 2) a ``--params-file`` that is no file; ``nodes`` as above."""
+    if args.params_file is not None and not args.params_file.is_file():
+        parser.error(f'--params-file {str(args.params_file)!r}: no such file; allowed: a YAML '
+                     f'parameter file of {nodes}')
+
+
 def check_children(children, prog):
     """Raise ``RuntimeError`` with its output if a child has ended; a child that refused its
     arguments (exit 2) makes ``prog`` exit 2 with the child's one line."""
@@ -215,17 +234,9 @@ class LiveView:
 def _parse(argv):
     parser = OneLineParser(prog='ffm-demo', description=__doc__.split('\n')[0])
     parser.add_argument('--seconds', type=float, default=20.0, help='how long to watch [s]')
-    parser.add_argument('--output', type=Path, default=Path('demo_output'),
-                        help='folder for the plots')
-    parser.add_argument('--params-file', type=Path, default=None,
-                        help='parameters of both nodes (default: the installed '
-                        'config/ROBOT.yaml if any, else config/ffm_dynamics.yaml)')
-    parser.add_argument('--robot', default='', help="the robot by name (sets robot:=NAME on "
-                        "both nodes; default: the parameter file's)")
+    add_node_arguments(parser, 'both nodes')
     args = parser.parse_args(argv)
-    if args.params_file is not None and not args.params_file.is_file():
-        parser.error(f'--params-file {str(args.params_file)!r}: no such file; allowed: a YAML '
-                     'parameter file of the two nodes')
+    check_params_file(parser, args, 'the two nodes')
     return args
 
 

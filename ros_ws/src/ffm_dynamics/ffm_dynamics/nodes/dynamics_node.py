@@ -105,10 +105,13 @@ class DynamicsNode(Node):
         self._values = declare(self, DYNAMICS_NODE_PARAMETERS)
         self.params = DynamicsParameters.from_values(self._values)
         Thresholds.validated(**self.params.thresholds)
-        self._pair_wait = self._usable_pair_wait()
+        # Waiting on one subscription (pair_wait) and taking a queue (backlog: newest) use
+        # rclpy's wait-set binding, written for one rclpy series.
+        refused = lean_wait.unsupported()
+        self._pair_wait = self._usable_pair_wait(refused)
         self.robot = self.core = self.session = self._last_served = None
         self._outputs = None
-        self._newest_only = self._sheds_backlog()
+        self._newest_only = self._sheds_backlog(refused)
         self._overload_logged = -OVERLOAD_LOG_PERIOD
         self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
@@ -143,12 +146,12 @@ class DynamicsNode(Node):
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
         self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
 
-    def _sheds_backlog(self) -> bool:
+    def _sheds_backlog(self, refused: str | None) -> bool:
         """Whether queued joint states are shed for the newest (``backlog``, joint_state
-        mode; in timer mode the session ticks the newest anyway)."""
+        mode; in timer mode the session ticks the newest anyway); ``refused``: why the
+        installed rclpy cannot (:func:`ffm_dynamics.ros.lean_wait.unsupported`), or None."""
         if self.params.backlog != 'newest' or self.params.tick_mode != 'joint_state':
             return False
-        refused = lean_wait.unsupported()
         if refused:
             self.get_logger().warning(f'{refused}: every joint state is ticked (backlog: all)')
         return not refused
@@ -181,10 +184,9 @@ class DynamicsNode(Node):
             f'{robot.base_frame!r}, tick on {self.params.tick_mode}, thresholds '
             f'{asdict(core.thresholds)}')
 
-    def _usable_pair_wait(self) -> float:
+    def _usable_pair_wait(self, refused: str | None) -> float:
         """``pair_wait``, or 0 with a warning where the wait on one subscription is not
-        written for the installed rclpy (:func:`ffm_dynamics.ros.lean_wait.unsupported`)."""
-        refused = lean_wait.unsupported()
+        written for the installed rclpy (``refused``: why, or None)."""
         if self.params.pair_wait and refused:
             self.get_logger().warning(f'{refused}: pair_wait {self.params.pair_wait} s not '
                                       'applied; joint states pair with the base states there are')

@@ -69,11 +69,11 @@ class Health:
         self._window = Counter()
         self._window_start_ns = start_ns
 
-    def received(self, what: str):
-        """Count an input message (``'joint_states'`` or ``'base_state'``)."""
-        self._window[what] += 1
+    def received(self, what: str, count: int = 1):
+        """Count ``count`` input messages (``'joint_states'`` or ``'base_state'``)."""
+        self._window[what] += count
         if what == 'joint_states':
-            self.joint_states += 1
+            self.joint_states += count
 
     def ticked(self, tick):
         """Count a tick of the core and keep its tier and sigma_G."""

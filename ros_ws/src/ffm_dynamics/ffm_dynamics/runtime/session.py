@@ -213,10 +213,8 @@ class Session:
         for (:class:`~ffm_dynamics.runtime.health.Health` counts each).
         """
         *older, newest = messages
-        if older:
-            for _ in older:
-                self.health.received('joint_states')
-            self.health.shed(len(older))
+        self.health.received('joint_states', len(older))
+        self.health.shed(len(older))
         return self.joint_state(newest, now_ns)
 
     def on_timer(self, now_ns: int) -> Outcome:
