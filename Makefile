@@ -18,6 +18,8 @@ DEMO_OUTPUT ?= demo_output
 DEMO_PARAMS ?=
 ROBOT ?=
 DEMO_CONTROL_ARGS ?=
+# At least 2, at most conftest.py's MAX_WORKERS (each worker has DDS domains of its own).
+TEST_JOBS ?= $(shell n=$$(nproc 2>/dev/null || echo 2); echo $$(( n < 2 ? 2 : n > 8 ? 8 : n )))
 
 .PHONY: help setup build test test-compat demo demo-control bench clean
 
@@ -48,8 +50,12 @@ $(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES) tools/check_toolchain.sh
 		--cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$$(command -v python)"
 	touch $@
 
+# Test files run in TEST_JOBS processes (pytest-xdist), a file's tests in one of them (module
+# fixtures start their nodes once); most tests wait on DDS and child processes, so even two
+# cores run two files at once. TEST_JOBS=1: one process.
 test: $(BUILD_STAMP)
-	$(ENV) python -m pytest tests $(PYTEST_ARGS)
+	$(ENV) python -m pytest tests $(if $(filter-out 1,$(TEST_JOBS)),-n $(TEST_JOBS) \
+		--dist loadfile) $(PYTEST_ARGS)
 
 # Its own environment and build, from nothing; needs neither .venv nor the colcon workspace.
 test-compat:

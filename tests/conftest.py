@@ -8,8 +8,19 @@ import random
 import pytest
 
 # Chosen before any test or child process starts, so nodes started by the tests inherit it and
-# two suites running at once on one machine do not hear each other.
-os.environ.setdefault("ROS_DOMAIN_ID", str(random.SystemRandom().randint(1, 200)))
+# two suites running at once on one machine do not hear each other. Linux's safe domains are
+# 0-101 (above, DDS's ports reach the ephemeral range). The run draws a base (or takes the
+# user's ROS_DOMAIN_ID); pytest-xdist's worker gwN talks on base + N, and has base +
+# MAX_WORKERS + N spare for a test that needs a second, silent domain: no worker of the run
+# hears another's (make test runs at most MAX_WORKERS).
+MAX_WORKERS = 8
+_base = int(os.environ.setdefault(
+    "FFM_TEST_DOMAIN_BASE",
+    os.environ.get("ROS_DOMAIN_ID")
+    or str(random.SystemRandom().randint(1, 101 - 2 * MAX_WORKERS))))
+_worker = int(os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw"))
+os.environ["ROS_DOMAIN_ID"] = str(_base + _worker)
+os.environ["FFM_TEST_SPARE_DOMAIN"] = str(_base + MAX_WORKERS + _worker)
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 
 

@@ -76,14 +76,15 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
         replay = Process([console_script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1",
                           "--settle", "2"])
         joints = len(analyzed["inputs"]["/joint_states"])
-        probes = driver.probe_answers()
+        probes = driver.probe_ticks()
         try:
             for name in OUTPUTS:
                 # The probes' answers all came in during the replayer's 2 s settle. The wait
                 # is for every answer; its timeout only catches a hang: this process reads the
                 # 3 x 1251 outputs in Python, a minute's work on two cores shared with builds.
                 driver.listener.spin_until(
-                    lambda n=name: len(driver.outputs(n)) >= joints + probes, 180.0,
+                    lambda n=name: sum(stamp_ns(m) != driver.probe_ns
+                                       for m in driver.outputs(n)) >= joints, 180.0,
                     f"{joints} replayed outputs on {driver.topics[name]}")
         except TimeoutError as exc:
             got = {stamp_ns(m) for m in driver.outputs("conditioning")}
@@ -100,19 +101,23 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
         driver.close()
         if replay is not None:
             replay.stop()
-    assert driver.probe_answers() == probes
+    assert driver.probe_ticks() == probes
     done = run_tool("ffm-analyze", _with_probes(tmp_path / "probed", probes), "-o",
                     tmp_path / "expected")
     assert done.returncode == 0, done.stderr
     expected = read_bag(tmp_path / "expected")
     for name, topic in topics.items():
         ours, theirs = received[name], [m for _, m in expected[topic]]
+        # The first probe answers of a new match can be lost on their way to this listener:
+        # what it heard is the tail of what the node sent.
+        theirs = theirs[len(theirs) - len(ours):]
         assert [stamp_ns(m) for m in ours] == [stamp_ns(m) for m in theirs], name
         for i, (a, b) in enumerate(zip(theirs, ours)):
             assert_messages_equal(a, b, TOL, context=f"{name}[{i}] ({probes} probes)")
     # Past the probes, the node's outputs are the fixture's own analysis, stamp for stamp.
     fixture_stamps = [stamp_ns(m) for _, m in analyzed["outputs"][f"{NODE_NS}/conditioning"]]
-    assert [stamp_ns(m) for m in received["conditioning"][probes:]] == fixture_stamps
+    assert [stamp_ns(m) for m in received["conditioning"]
+            if stamp_ns(m) != driver.probe_ns] == fixture_stamps
 
 
 def test_replay_filters_topics_keeps_the_rate_and_loops():

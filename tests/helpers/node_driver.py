@@ -75,7 +75,7 @@ class NodeDriver:
 
         Discovery is complete on the node's side only once a message gets through: the first
         samples of a new match can be lost. Probes (stamped ``probe_ns``) answered are the
-        node's first ticks; a test comparing with a core replays ``probe_answers()`` of them
+        node's first ticks; a test comparing with a core replays ``probe_ticks()`` of them
         first.
         """
         def answered():
@@ -93,10 +93,14 @@ class NodeDriver:
             except TimeoutError:
                 pass
 
-    def probe_answers(self) -> int:
-        """How many probe ticks the node made (final once a later tick was answered)."""
-        return sum(1 for m in self.outputs("conditioning")
-                   if (m.header.stamp.sec, m.header.stamp.nanosec) == divmod(self.probe_ns, 10**9))
+    def probe_ticks(self) -> int:
+        """How many probe ticks the node made (final once a later tick was answered): the
+        ``ticks_in_tier`` of the last probe answer heard. Every probe is the same state, the
+        node's first, so all of them are in one tier; the count holds when the first answers
+        of the new match were lost on their way here, which counting answers would not."""
+        answers = [m for m in self.outputs("conditioning")
+                   if (m.header.stamp.sec, m.header.stamp.nanosec) == divmod(self.probe_ns, 10**9)]
+        return answers[-1].ticks_in_tier if answers else 0
 
     def outputs(self, name):
         return self.listener.messages[self.topics[name]]

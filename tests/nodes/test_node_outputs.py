@@ -93,7 +93,7 @@ def _core_tick(core, driver, k, probe, q, v):
     brought to the node's history on ``k == 0`` (the node's answers to the ``probe`` state
     ``(q, v)`` of its start-up)."""
     if k == 0:
-        for _ in range(driver.probe_answers()):
+        for _ in range(driver.probe_ticks()):
             core.step(*probe)
     return core.step(*state_from_ros(q[0:3], q[3:7], v[0:6], q[7:], v[6:]))
 
@@ -184,7 +184,7 @@ def test_remapped_inputs_and_namespace():
         q, v = random_states(robot.model, 1, seed=3)[0]
         driver.base(odometry(q, v, T0))
         out = driver.tick(joint_state(robot.joint_names, q, v, T0))
-        for _ in range(driver.probe_answers()):
+        for _ in range(driver.probe_ticks()):
             core.step(PROBE_Q, PROBE_V)
         _assert_outputs_equal(out, core.step(q, v))
     finally:

@@ -163,12 +163,11 @@ def _start_under_load(name, load, tmp_path, helpers):
                                         tmp_path / "plots"))
         _wait_for_output(process, "sigma_G")
     else:
-        # A closed loop of its own: on another domain, so that the simulator of the load
-        # feeds none of its nodes (the machine's load is the same).
-        domain = int(os.environ["ROS_DOMAIN_ID"]) % 200 + 1
+        # A closed loop of its own: on the spare domain (conftest.py), so that the simulator
+        # of the load feeds none of its nodes (the machine's load is the same).
         process = Process(python_module("ffm_dynamics.demos.control_demo", "--seconds", "120",
                                         "--output", tmp_path / "plots"),
-                          env={"ROS_DOMAIN_ID": str(domain)})
+                          env={"ROS_DOMAIN_ID": os.environ["FFM_TEST_SPARE_DOMAIN"]})
         _wait_for_output(process, "EE error")
     return process
 

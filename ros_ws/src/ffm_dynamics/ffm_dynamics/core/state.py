@@ -30,8 +30,16 @@ __all__ = ['MAX_ABS_VALUE', 'QUATERNION_NORM_TOLERANCE', 'state_from_ros', 'vali
 
 QUATERNION_NORM_TOLERANCE = 1e-3
 MAX_ABS_VALUE = 1e100
-_MAX_SQUARED = MAX_ABS_VALUE * MAX_ABS_VALUE
 _UNIT_NORM2_SLACK = 4.0 * float(np.finfo(np.float64).eps)
+
+
+def _within_range(q, v):
+    """Whether the Euclidean norm of ``(q, v)`` is at most ``MAX_ABS_VALUE`` (False for NaN).
+
+    ``math.hypot`` rather than a dot product: its sum of squares cannot overflow, so entries
+    near float64's largest are refused without a RuntimeWarning in the node's log.
+    """
+    return math.hypot(*q.tolist(), *v.tolist()) <= MAX_ABS_VALUE
 
 
 def _vector(name, value, size=None):
@@ -86,7 +94,7 @@ def state_from_ros(base_position: ArrayLike, base_quaternion_xyzw: ArrayLike,
     # One test for all values (NaN and Inf fail it, as does an entry beyond MAX_ABS_VALUE);
     # failing it, each field is checked to name the culprit, and a state whose entries are all
     # within bounds passes after all.
-    if not q.dot(q) + v.dot(v) <= _MAX_SQUARED:
+    if not _within_range(q, v):
         for name, arr in fields.items():
             _check_values(name, arr)
     _unit_quaternion(q[3:7], 'base_quaternion_xyzw', float(quat.dot(quat)))
@@ -106,7 +114,7 @@ def validate_state(q: ArrayLike, v: ArrayLike, nq: int,
     if q.shape != (nq,) or v.shape != (nv,):
         raise InvalidStateError(
             'shape', f'q has shape {q.shape} and v {v.shape}, expected ({nq},) and ({nv},)')
-    if not q.dot(q) + v.dot(v) <= _MAX_SQUARED:
+    if not _within_range(q, v):
         _check_values('q', q)
         _check_values('v', v)
         raise InvalidStateError('range', f'|(q, v)| is beyond {MAX_ABS_VALUE:g}')
