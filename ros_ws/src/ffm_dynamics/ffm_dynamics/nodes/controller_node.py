@@ -22,7 +22,6 @@ limits from the model. In the frozen tier the feed-forward is dropped (PD and da
 """
 
 import math
-import sys
 from collections import Counter, OrderedDict
 from dataclasses import dataclass
 
@@ -54,11 +53,11 @@ from ffm_dynamics.ros.params import (
     check_changes,
     declare,
     is_unset_array,
+    node_or_exit,
     robot_from_values,
 )
 from ffm_dynamics.ros.spin import spin_until_stopped
 from ffm_dynamics.ros.stamps import stamp_to_ns
-from ffm_dynamics.runtime.cli import USAGE_STATUS
 from ffm_dynamics_msgs.msg import Conditioning, ControllerState, ReducedDynamics, SelfMotion
 
 __all__ = ['CONTROLLER_NODE_PARAMETERS', 'CONTROLLER_PARAMETERS', 'ControllerNode', 'main',
@@ -408,12 +407,7 @@ def main(args=None):
     """``ros2 run ffm_dynamics coordinated_controller``: exit 2 with one line for a bad
     parameter."""
     stop = stopping.init(args=args)
-    try:
-        node = ControllerNode()
-    except ParameterError as exc:
-        print(f'coordinated_controller: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(USAGE_STATUS)
+    node = node_or_exit('coordinated_controller', ControllerNode)
     try:
         spin_until_stopped(node, stop)
     finally:

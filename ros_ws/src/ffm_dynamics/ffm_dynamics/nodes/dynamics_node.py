@@ -34,7 +34,6 @@ tick ends the node: a refused input or a failed tick is counted in ``/diagnostic
 """
 
 import gc
-import sys
 import time
 from dataclasses import asdict
 
@@ -62,13 +61,13 @@ from ffm_dynamics.ros.params import (
     declare,
     dynamics_core,
     ee_frames_origin,
+    node_or_exit,
 )
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.ros.robot_description import DescriptionSubscription
 from ffm_dynamics.ros.spin import serve
 from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.runtime.cdr_out import OutputWriter
-from ffm_dynamics.runtime.cli import USAGE_STATUS
 from ffm_dynamics.runtime.health import Health
 from ffm_dynamics.runtime.session import Pending, Rejected, Served, Session, Waiting
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
@@ -350,12 +349,7 @@ def _report(node, key, asked, refused, granted, granted_log, fallback, fallback_
 def main(args=None):
     """``ros2 run ffm_dynamics dynamics_node``: exit 2 with one line for a bad parameter."""
     stop = stopping.init(args=args)
-    try:
-        node = DynamicsNode()
-    except ParameterError as exc:
-        print(f'dynamics_node: {exc}', file=sys.stderr)
-        rclpy.try_shutdown()
-        sys.exit(USAGE_STATUS)
+    node = node_or_exit('dynamics_node', DynamicsNode)
     latency_request = _tune(node)
     # The model, the message types and rclpy's machinery are made: exempt them from the cyclic
     # collector, whose full passes over them would otherwise stall a tick for milliseconds.

@@ -32,6 +32,7 @@ import xml.etree.ElementTree as ElementTree
 from collections.abc import Callable
 from dataclasses import dataclass
 
+import rclpy
 import yaml
 from rcl_interfaces.msg import (
     FloatingPointRange,
@@ -51,6 +52,7 @@ from ffm_dynamics.core import (
     load_robot,
 )
 from ffm_dynamics.core.robot import TIP_RULE, example_urdf
+from ffm_dynamics.runtime.cli import USAGE_STATUS
 from ffm_dynamics.runtime.session import BACKLOGS, TICK_MODES
 
 from .spin import EXECUTORS
@@ -60,6 +62,7 @@ __all__ = [
     'Param', 'ParameterError', 'ROBOT_DEFAULT', 'ROBOT_PARAMETERS', 'THRESHOLD_NAMES', 'Type',
     'UNSET_ARRAY', 'Unknown', 'check', 'check_changes', 'declare', 'dynamics_core',
     'ee_frames_origin', 'example_robot_name', 'is_unset_array', 'markdown', 'name_defaults_apply',
+    'node_or_exit',
     'params_files', 'robot_from_values', 'unknown_parameters', 'values_from_file',
 ]
 
@@ -565,3 +568,13 @@ def dynamics_core(values: dict, urdf: str = '', thresholds: dict | None = None):
     params = DynamicsParameters.from_values(values)
     return robot, params, DynamicsCore(robot, **(thresholds or params.thresholds))
 
+
+def node_or_exit(program: str, make_node: Callable[[], object]):
+    """``make_node()``, the node a console script serves; for a bad parameter, one line on
+    stderr (``program: name ... allowed``) and exit status 2, rclpy shut down first."""
+    try:
+        return make_node()
+    except ParameterError as exc:
+        print(f'{program}: {exc}', file=sys.stderr)
+        rclpy.try_shutdown()
+        sys.exit(USAGE_STATUS)
