@@ -190,7 +190,8 @@ def panel(elapsed, seconds, rate, monitor):
         f'{"end effector":<28} {"block sigma_min":>16} {"held sigma_min":>16}',
     ]
     for i, frame in enumerate(msg.ee_frames):
-        mark = '  <- limits sigma_G' if i == msg.limiting_ee and len(msg.ee_frames) > 1 else ''
+        # 62 columns of figures, then the mark: 80 in all.
+        mark = ' <- limits sigma_G' if i == msg.limiting_ee and len(msg.ee_frames) > 1 else ''
         lines.append(f'{frame[:28]:<28} {msg.ee_sigma_block[i]:16.5f} '
                      f'{msg.ee_sigma_held[i]:16.5f}{mark}')
     return [line[:WIDTH] for line in lines]
