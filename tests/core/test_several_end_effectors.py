@@ -228,6 +228,33 @@ def test_gamma_ext_dot_and_passivity_against_finite_differences(model_case):
         assert np.abs(tick.c_hat[:, :3]).max() / c_scale < RULER
 
 
+def test_reduced_equations_of_motion_against_forward_dynamics(model_case):
+    """M_hat nu_dot + C_hat nu = Gamma_ext^-T u, with the acceleration a from Pinocchio's
+    forward dynamics (aba, no gravity) for a random u and nu_dot a Richardson difference of
+    nu = Gamma_ext v along the motion (q (+) v s, v + a s), the basis at the end points aligned
+    to N_hat(q) by the continuity rule. Passivity sees only C_hat + C_hat^T; this sees C_hat
+    itself, its skew part included (with the symmetric part alone the residual is 0.2 to 200).
+
+    Tolerance FD, relative to max(1, |Gamma_ext^-T u|): the difference's truncation and
+    round-off as above; the ruler rows of nu carry mu_K^-1 and both sides go through the LU
+    inverse of Gamma_ext, so their round-off grows like eps cond(mu_K) kappa |v| / h (3e-8
+    measured at worst, the panda at its smallest sigma_G; 1e-10 typical).
+    """
+    _, robot, cases, core_class = model_case
+    model = pin.Model(robot.model)
+    model.gravity.setZero()  # in orbit, as the core
+    data = model.createData()
+    rng = np.random.default_rng(13)
+    for q, v, tick in cases:
+        u = rng.standard_normal(6 + robot.n)
+        a = pin.aba(model, data, q, v, u)
+        h = _step_h(tick, v)
+        tick_at = _moved(robot, q, v, core_class)
+        nu_dot = _richardson(lambda s: tick_at(s).gamma_ext @ (v + a * s), h)
+        lhs = tick.m_hat @ nu_dot + tick.c_hat @ (tick.gamma_ext @ v)
+        assert _rel(lhs, tick.gamma_ext_inv.T @ u) < FD
+
+
 def test_held_sigma_lies_between_the_stacked_and_the_block_sigma(model_case):
     _, robot, cases, _ = model_case
     for _, _, tick in cases:
@@ -300,16 +327,19 @@ def tiago_pro():
 def test_basis_continuity_into_and_out_of_the_frozen_tier(tiago_pro, core_class):
     """tiago_pro (r = 3): outside the freeze, ||N_k - N_{k-1}||^2 = 2 sum (1 - cos theta_j),
     theta_j the principal angles between successive kernels (the least motion any basis can
-    make), and N_k^T N_{k-1} symmetric positive semidefinite; frozen ticks return the frozen
-    basis itself, and the first live tick after it aligns to it."""
+    make), and N_k^T N_{k-1} symmetric positive semidefinite; frozen ticks return the last
+    live tick's inverse and bases bit for bit, and the first live tick after them aligns to
+    that basis."""
     core = core_class(tiago_pro, sigma_c2=0.02, sigma_c3=0.005, lambda_j=0.01)
-    prev = None
+    prev = live = None
     tiers = []
     for q, v in _path_through_freeze(tiago_pro):
         tick = core.step(q, v)
         tiers.append(tick.tier)
         if prev is not None:
             if tick.frozen:
+                for field in ('j_oplus_inv', 'n_basis', 'k_basis', 'z_basis'):
+                    assert np.array_equal(getattr(tick, field), getattr(live, field)), field
                 if prev.frozen:
                     assert tick.n_basis is prev.n_basis and tick.z_basis is prev.z_basis
             else:
@@ -320,6 +350,7 @@ def test_basis_continuity_into_and_out_of_the_frozen_tier(tiago_pro, core_class)
                 jump = np.sum((tick.n_basis - prev.n_basis) ** 2)
                 assert abs(jump - 2 * np.sum(1 - cosines)) < ROUND_OFF
         prev = tick
+        live = live if tick.frozen else tick
     assert Tier.FROZEN in tiers and tiers[-1] is Tier.EXACT
 
 
