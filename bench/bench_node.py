@@ -2,6 +2,7 @@
 """Node benchmark: the dynamics node fed at 1 kHz by another process, against a relay baseline.
 
     python bench/bench_node.py [--rate 1000] [--seconds 10] [--memory-seconds 60]
+        [--robot panda]
 
 Three processes: a load publisher (base_state then joint_states at ``--rate``, both stamped
 with the time just before the pair is published), the node under test, and this one, which
@@ -40,8 +41,14 @@ default ``backlog`` (newest) beside ``backlog: all`` (target: p99 of the served 
 relay, I/O relay and node side by side (the largest latency in each ``PROFILE_STEP``). The
 steady-rate node runs use ``backlog: all``, ticking every input as the relays answer each.
 The exit status is 1 when a target (the I/O ratios, the overload p99, memory) is missed.
-Writes bench/results/node.json (``--results``), with the machine (CPU model, cores, load).
-At the defaults, about eight minutes.
+Writes bench/results/node.json (``--results``; node_ROBOT.json for another ``--robot``), with
+the machine (CPU model, cores, load). At the defaults, about eight minutes.
+
+``--robot NAME`` (a robot by name, as the node's ``robot`` parameter takes it; default the
+panda) runs the node on that robot with its ``config/NAME.yaml`` when there is one (else
+``config/ffm_dynamics.yaml`` and ``robot:=NAME``); the load then sends that robot's joints
+about its home configuration (the panda's about ``Q_ARM``), and the I/O relays answer with
+payloads of that robot's output sizes.
 """
 
 import argparse
@@ -63,6 +70,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, load_robot
+from ffm_dynamics.core.robot import ROBOTS
 from ffm_dynamics.nodes.dynamics_node import INPUT_QOS, OUTPUT_QOS
 from ffm_dynamics.ros import stopping
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
@@ -71,6 +79,7 @@ from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.runtime.cdr import stamp_ns_from_cdr
 from ffm_dynamics.runtime.cdr_out import OutputWriter
+from ffm_dynamics.sim.trajectory import HOME_CONFIGURATIONS
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
@@ -102,14 +111,36 @@ SAMPLE_PERIOD = 0.1
 MEMORY_GROWTH_LIMIT = 5.0
 CLOCK_TICKS = os.sysconf('SC_CLK_TCK')  # [1/s] the unit of /proc/PID/stat's CPU times
 CONFIG = Path(__file__).resolve().parents[1] / 'config' / 'ffm_dynamics.yaml'
-JOINTS = [f'panda_joint{i}' for i in range(1, 8)]
-Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]
+Q_ARM = [0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8]  # the panda's [rad]
+# The bus of config/ffm_dynamics.yaml, for the robot the load and the I/O relays describe.
+BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
 
 
-def publish(rate, seconds, start_delay, warmup):
-    """The load: base_state and joint_states at ``rate`` for ``warmup`` + ``seconds``, paced
-    by deadline; prints how many of the measured window it sent, the stamp [ns] of the first,
-    and how many slots of it were dropped (the load stalled, see ``MAX_BEHIND``)."""
+def config_file(robot):
+    """The node's parameter file for ``robot``: config/ROBOT.yaml if any, else the default."""
+    own = CONFIG.parent / f'{robot}.yaml'
+    return own if own.is_file() else CONFIG
+
+
+def arm_configuration(robot):
+    """The load's mean joint positions [rad, m]: ``Q_ARM`` for the panda, else the robot's
+    home (:data:`ffm_dynamics.sim.trajectory.HOME_CONFIGURATIONS`)."""
+    return list(Q_ARM) if robot == 'panda' else list(HOME_CONFIGURATIONS[robot])
+
+
+def load_arguments(robot):
+    """What the load needs of ``robot``, as its command line takes it: the base frame, the
+    joint names and their mean positions (comma-separated)."""
+    description = load_robot(robot, **BUS)
+    return [description.base_frame, ','.join(description.joint_names),
+            ','.join(repr(q) for q in arm_configuration(robot))]
+
+
+def publish(rate, seconds, start_delay, warmup, base_frame, joint_names, q_arm):
+    """The load: base_state (child frame ``base_frame``) and joint_states (``joint_names``
+    about ``q_arm``) at ``rate`` for ``warmup`` + ``seconds``, paced by deadline; prints how
+    many of the measured window it sent, the stamp [ns] of the first, and how many slots of it
+    were dropped (the load stalled, see ``MAX_BEHIND``)."""
     rclpy.init()
     node = rclpy.create_node('ffm_bench_load')
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -123,8 +154,10 @@ def publish(rate, seconds, start_delay, warmup):
     time.sleep(start_delay)  # let the late side of discovery settle before the clock starts
     # The load is an instrument: two messages made once and refilled, no collector pauses.
     base = odometry_msg((0.0, 0.0, 0.0), (0.0, 0.0, 0.0, 1.0), (0.01, 0, 0), (0, 0, 0.02),
-                        stamp_from_ns(0), 'world', 'panda_link0')
-    joints = joint_state_msg(JOINTS, Q_ARM, np.full(7, 0.1), np.zeros(7), stamp_from_ns(0))
+                        stamp_from_ns(0), 'world', base_frame)
+    n = len(joint_names)
+    joints = joint_state_msg(joint_names, q_arm, np.full(n, 0.1), np.zeros(n),
+                             stamp_from_ns(0))
     gc.freeze()
     period = 1.0 / rate
     first = round(rate * warmup)
@@ -146,7 +179,7 @@ def publish(rate, seconds, start_delay, warmup):
             if k >= end:
                 break
         phase = 0.5 * math.sin(2.0 * math.pi * 0.2 * k * period)
-        joints.position = array('d', [q + phase for q in Q_ARM])
+        joints.position = array('d', [q + phase for q in q_arm])
         # One stamp for the pair, taken before either is published, as a state estimator
         # stamps one instant: latency then counts from the start of the pair's publishing.
         stamp_ns = time.time_ns()
@@ -198,18 +231,19 @@ def relay(priority, cpu_latency):
         rclpy.try_shutdown()
 
 
-def io_relay(executor):
+def io_relay(executor, robot_name):
     """Baseline of the same I/O as the node: take both inputs raw and answer each joint state
-    with three payloads made once, of the node's output sizes (a tick of the panda written by
-    the node's own writer), its stamp copied in; no decoding, no math.
+    with three payloads made once, of the node's output sizes (a tick of ``robot_name``
+    written by the node's own writer), its stamp copied in; no decoding, no math.
 
     Served by ``executor`` (:data:`ffm_dynamics.ros.spin.EXECUTORS`) as the node is, so that
     node / I/O relay is the node's own work: decode, pair, tick, write.
     """
-    robot = load_robot('panda', base_mass=100.0, base_inertia=[10.0, 10.0, 10.0])
-    q = np.concatenate(([0, 0, 0, 0, 0, 0, 1.0], Q_ARM))
-    tick = DynamicsCore(robot, **SUGGESTED_THRESHOLDS['panda']).step(
-        q, np.zeros(robot.model.nv))
+    robot = load_robot(robot_name, **BUS)
+    q = np.concatenate(([0, 0, 0, 0, 0, 0, 1.0], arm_configuration(robot_name)))
+    # The sizes depend on n, m and r only: any thresholds do.
+    thresholds = SUGGESTED_THRESHOLDS.get(robot_name, SUGGESTED_THRESHOLDS['panda'])
+    tick = DynamicsCore(robot, **thresholds).step(q, np.zeros(robot.model.nv))
     writer = OutputWriter(robot.joint_names, robot.base_frame)
     payloads = [bytearray(writer.conditioning(tick, 0)), bytearray(writer.self_motion(tick, 0)),
                 bytearray(writer.reduced_dynamics(tick, 0, 'world', q[:7], np.zeros(6)))]
@@ -301,8 +335,9 @@ def _usage(samples, receipts_ns, start_ns):
             'rss_start_mb': rss0 / 1024.0, 'rss_end_mb': rss1 / 1024.0}
 
 
-def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
-    """Run the load against one server; return its figures. Both children end in any case.
+def measure(server_args, rate, seconds, full_output, load_args, warmup=WARMUP):
+    """Run the load (``load_args``: :func:`load_arguments`) against one server; return its
+    figures. Both children end in any case.
 
     Only the outputs of joint states after the first ``warmup`` seconds count (the first
     ones meet the start-up of DDS: a reliable match still being completed, the one-off hold
@@ -317,7 +352,8 @@ def measure(server_args, rate, seconds, full_output, warmup=WARMUP):
     try:
         load, received, samples = _receive(
             context, server, rate, seconds, full_output,
-            lambda: _child([__file__, 'publish', str(rate), str(seconds), str(warmup)]))
+            lambda: _child([__file__, 'publish', str(rate), str(seconds), str(warmup),
+                            *load_args]))
         load_output = _stop(load)
     finally:
         if load is not None:
@@ -531,14 +567,22 @@ def main():
     parser.add_argument('--all-outputs', action='store_true',
                         help='also receive ~/self_motion and ~/reduced_dynamics (the receiver '
                         'then competes for the two cores too)')
-    parser.add_argument('--results', type=Path, default=RESULTS, help='JSON file to write')
+    parser.add_argument('--robot', default='panda', choices=sorted(ROBOTS),
+                        help="the node's robot by name (default panda)")
+    parser.add_argument('--results', type=Path, default=None,
+                        help=f'JSON file to write (default {RESULTS}, node_ROBOT.json beside it '
+                        'for another robot)')
     args = parser.parse_args()
     if args.rate <= 0 or args.seconds <= 0 or args.memory_seconds < 0:
         parser.error('--rate and --seconds must be > 0, --memory-seconds >= 0')
+    if args.results is None:
+        args.results = RESULTS if args.robot == 'panda' else RESULTS.with_name(
+            f'node_{args.robot}.json')
     os.environ.setdefault('ROS_DOMAIN_ID', str(100 + os.getpid() % 100))
     script = str(Path(__file__).resolve())
+    load_args = load_arguments(args.robot)
     node_args = ['-m', 'ffm_dynamics.nodes.dynamics_node', '--ros-args',
-                 '--params-file', str(CONFIG)]
+                 '--params-file', str(config_file(args.robot)), '-p', f'robot:={args.robot}']
     # At a steady rate the node ticks every input as the relays answer each (backlog all);
     # the overload run measures the default, which sheds.
     every = [*node_args, '-p', 'backlog:=all']
@@ -548,7 +592,7 @@ def main():
     io_runs = {}
     for relay_key, node_key in IO_PAIRS.items():
         executor = relay_key.removeprefix('io_relay_')
-        io_runs[relay_key] = [script, 'io_relay', executor]
+        io_runs[relay_key] = [script, 'io_relay', executor, args.robot]
         io_runs[node_key] = [*every, '-p', f'executor:={executor}']
     priority, latency, refusals = args.priority, args.cpu_latency, []
     if priority and (refused := _refusal(priority, -1)):
@@ -562,45 +606,48 @@ def main():
                          'dynamics': [*every, '-p', f'thread_priority:={priority}',
                                       '-p', f'cpu_dma_latency:={latency}']}
     machine = run_machine()
-    results = {'rate_hz': args.rate, 'seconds': args.seconds,
+    results = {'robot': args.robot, 'rate_hz': args.rate, 'seconds': args.seconds,
                'tuning': ', '.join(tuning) or 'none', 'machine': machine}
-    print(f'node benchmark: {args.rate:g} Hz joint_states + base_state for {args.seconds:g} s '
-          f"from another process; {machine['cpu']}, {machine['cores']} cores, 1-minute load "
-          f"{machine['load_1min']:.1f}")
+    print(f'node benchmark, {args.robot}: {args.rate:g} Hz joint_states + base_state for '
+          f"{args.seconds:g} s from another process; {machine['cpu']}, {machine['cores']} "
+          f"cores, 1-minute load {machine['load_1min']:.1f}")
     titles = {'normal': "the node's defaults (normal scheduling, no CPU latency request) with "
                         'each serving loop',
               'tuned': f"real-time tuned ({', '.join(tuning)}) relay and node"}
     for name, servers in runs.items():
         rows = {key: measure(server_args, args.rate, args.seconds,
-                             full_output=args.all_outputs and key != 'relay')
+                             full_output=args.all_outputs and key != 'relay', load_args=load_args)
                 for key, server_args in servers.items()}
         results[name] = rows
         _table(f'{titles[name]} (load and receiver: normal)', rows, args.rate)
-    rows = {key: measure(server_args, args.rate, args.seconds, full_output=True)
-            for key, server_args in io_runs.items()}
+    rows = {key: measure(server_args, args.rate, args.seconds, full_output=True,
+                         load_args=load_args) for key, server_args in io_runs.items()}
     _table('I/O relays (the three outputs, pre-made) and the node, each serving loop, all '
            'outputs subscribed', {'relay': results['normal']['relay'], **rows}, args.rate)
     verdicts = _io_verdicts(rows)
     results['io'] = {**rows, 'verdicts': verdicts}
     io_met = _io_table(verdicts)
     overload_seconds = min(OVERLOAD_SECONDS, args.seconds)
-    rows = {'dynamics': measure(node_args, OVERLOAD_RATE, overload_seconds, full_output=True),
+    rows = {'dynamics': measure(node_args, OVERLOAD_RATE, overload_seconds, full_output=True,
+                                load_args=load_args),
             'dynamics_all': measure([*node_args, '-p', 'backlog:=all'], OVERLOAD_RATE,
-                                    overload_seconds, full_output=True)}
+                                    overload_seconds, full_output=True, load_args=load_args)}
     overload_met = _overload_table(rows)
     results['overload'] = {**rows, 'rate_hz': OVERLOAD_RATE, 'p99_target_ms': OVERLOAD_P99_MS,
                            'met': overload_met}
     first = min(FIRST_SECONDS, args.seconds)
     rows = {'relay': measure([script, 'relay', '0', '-1'], args.rate, first,
-                             full_output=False, warmup=0.0),
+                             full_output=False, load_args=load_args, warmup=0.0),
             'io_relay_lean': measure(io_runs['io_relay_lean'], args.rate, first,
-                                     full_output=True, warmup=0.0),
-            'dynamics': measure(node_args, args.rate, first, full_output=True, warmup=0.0)}
+                                     full_output=True, load_args=load_args, warmup=0.0),
+            'dynamics': measure(node_args, args.rate, first, full_output=True,
+                                load_args=load_args, warmup=0.0)}
     _first_seconds_table(rows, first)
     results['first_seconds'] = {**rows, 'step_s': PROFILE_STEP}
     passed = io_met and overload_met
     if args.memory_seconds:
-        row = measure(every, args.rate, args.memory_seconds, full_output=args.all_outputs)
+        row = measure(every, args.rate, args.memory_seconds, full_output=args.all_outputs,
+                      load_args=load_args)
         memory_passed = _memory(row, args.rate, args.memory_seconds)
         passed = passed and memory_passed
         results['memory'] = {'seconds': args.memory_seconds, 'limit_mb': MEMORY_GROWTH_LIMIT,
@@ -617,11 +664,13 @@ def main():
 if __name__ == '__main__':
     if len(sys.argv) > 1 and sys.argv[1] == 'publish':
         publish(float(sys.argv[2]), float(sys.argv[3]), start_delay=1.0,
-                warmup=float(sys.argv[4]))
+                warmup=float(sys.argv[4]), base_frame=sys.argv[5],
+                joint_names=sys.argv[6].split(','),
+                q_arm=[float(q) for q in sys.argv[7].split(',')])
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
         relay(int(sys.argv[2]), int(sys.argv[3]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'io_relay':
-        io_relay(sys.argv[2])
+        io_relay(sys.argv[2], sys.argv[3])
     elif len(sys.argv) > 1 and sys.argv[1] == 'probe':
         sys.exit('; '.join(_tune(int(sys.argv[2]), int(sys.argv[3]))[1]) or None)
     else:

@@ -77,3 +77,11 @@ def test_node_bench_compares_the_serving_loops_and_writes_its_figures(tmp_path):
         for server in SERVERS[run]:
             _check_row(figures[run][server], (run, server, figures[run][server], done.stdout))
     _check_row(memory["dynamics"], ("memory", memory, done.stdout))
+
+
+def test_an_unknown_robot_is_refused_in_one_line_with_exit_2():
+    done = subprocess.run([sys.executable, str(BENCH), "--robot", "no_such_robot"],
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 2
+    assert "--robot" in done.stderr and "'baxter'" in done.stderr, done.stderr
+    assert not done.stdout
