@@ -11,6 +11,7 @@ import numpy as np
 import pinocchio as pin
 
 from ffm_dynamics.core import DynamicsCore, load_robot
+from ffm_dynamics.core.reference import ReferenceCore
 
 N_CONFIGS = 200
 SEED = 20190401
@@ -19,6 +20,8 @@ ALL_CASES = REDUNDANT_CASES + [('ur5', 'own'), ('ur5', 'bus')]
 BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
 # Thresholds for identity tests: sigma_c3 = 0 never freezes, so every tick has a fresh ruler.
 NO_FREEZE = {'sigma_c2': 0.04, 'sigma_c3': 0.0, 'lambda_j': 0.02}
+# The identities hold for both cores: the compiled tick and the readable NumPy reference.
+CORES = {'compiled': DynamicsCore, 'reference': ReferenceCore}
 
 
 @functools.cache
@@ -48,9 +51,10 @@ def states(name, base):
 
 
 @functools.cache
-def ticks(name, base):
-    """One first tick (fresh core, never frozen) per sampled state."""
-    core = DynamicsCore(robot(name, base), **NO_FREEZE)
+def ticks(name, base, core_kind='compiled'):
+    """One first tick (fresh core of ``core_kind``, a key of CORES, never frozen) per sampled
+    state."""
+    core = CORES[core_kind](robot(name, base), **NO_FREEZE)
     out = []
     for q, v in states(name, base):
         core.reset()

@@ -1,18 +1,16 @@
 # SPDX-License-Identifier: Apache-2.0
 """Each identity of docs/theory.md, checked against Pinocchio and physics.
 
-Every test runs over ``N_CONFIGS`` states from a fixed seed for each robot and base. The
-reference is always Pinocchio (centerOfMass, jacobianCenterOfMass, getFrameVelocity,
-computeCentroidalMomentum, crba, finite differences through pin.integrate), never the
-core's own formulas re-derived.
+Every test runs over ``N_CONFIGS`` states from a fixed seed for each robot and base, on the
+compiled tick and on the NumPy reference (``core_kind``). The reference is always Pinocchio
+(centerOfMass, jacobianCenterOfMass, getFrameVelocity, computeCentroidalMomentum, crba,
+finite differences through pin.integrate), never the core's own formulas re-derived.
 """
 
 import numpy as np
 import pinocchio as pin
 import pytest
-from core_cases import NO_FREEZE, along, rel_err, robot, states, ticks
-
-from ffm_dynamics.core import DynamicsCore
+from core_cases import CORES, NO_FREEZE, along, rel_err, robot, states, ticks
 
 # Round-off tolerance for quantities computed by a few products of O(1)-conditioned
 # 13 x 13 matrices: ~100 ulps of the entries' magnitude.
@@ -28,19 +26,19 @@ def _pin_state(name, base, q, v):
     return model, data
 
 
-def _each(name, base):
-    for (q, v), tick in zip(states(name, base), ticks(name, base)):
+def _each(name, base, core_kind):
+    for (q, v), tick in zip(states(name, base), ticks(name, base, core_kind)):
         yield q, v, tick, *_pin_state(name, base, q, v)
 
 
-def test_v_c_equals_pinocchio_com_velocity(case):
-    for q, v, tick, model, data in _each(*case):
+def test_v_c_equals_pinocchio_com_velocity(case, core_kind):
+    for q, v, tick, model, data in _each(*case, core_kind):
         assert rel_err(tick.v_c, data.vcom[0]) < ROUND_OFF
         assert tick.mass == pytest.approx(pin.computeTotalMass(model), rel=1e-14)
 
 
-def test_jacobian_center_of_mass_is_r_wb_times_e_minus_p_bc_x_jbar_v(case):
-    for q, v, tick, model, data in _each(*case):
+def test_jacobian_center_of_mass_is_r_wb_times_e_minus_p_bc_x_jbar_v(case, core_kind):
+    for q, v, tick, model, data in _each(*case, core_kind):
         r_wb = data.oMi[1].rotation
         p_bc = r_wb.T @ (data.com[0] - data.oMi[1].translation)
         assert rel_err(tick.p_bc, p_bc) < ROUND_OFF
@@ -59,9 +57,9 @@ def _g_matrices(model, data, robot_desc):
     return g_vc, g_wb, r_eb
 
 
-def test_nu_e_decomposition(case):
+def test_nu_e_decomposition(case, core_kind):
     desc = robot(*case)
-    for q, v, tick, model, data in _each(*case):
+    for q, v, tick, model, data in _each(*case, core_kind):
         nu_e = pin.getFrameVelocity(model, data, desc.ee_frame_id, pin.LOCAL).vector
         g_vc, g_wb, r_eb = _g_matrices(model, data, desc)
         w_b, qdot = v[3:6], v[6:]
@@ -72,21 +70,21 @@ def test_nu_e_decomposition(case):
         assert rel_err(tick.j_oplus, j_oplus) < ROUND_OFF
 
 
-def test_ee_pose_relative_to_com_is_pinocchio_placement_minus_com(case):
+def test_ee_pose_relative_to_com_is_pinocchio_placement_minus_com(case, core_kind):
     desc = robot(*case)
-    for q, v, tick, model, data in _each(*case):
+    for q, v, tick, model, data in _each(*case, core_kind):
         o_e = data.oMf[desc.ee_frame_id]
         assert rel_err(tick.ee_position_com, o_e.translation - data.com[0]) < ROUND_OFF
         assert rel_err(tick.ee_rotation, o_e.rotation) < ROUND_OFF
 
 
-def test_linear_nu_e_oplus_is_ee_velocity_relative_to_com_in_ee_axes(case):
+def test_linear_nu_e_oplus_is_ee_velocity_relative_to_com_in_ee_axes(case, core_kind):
     # Central difference of p_e - p_c along v through pin.integrate: error O(h^2) ~ 1e-10
     # relative for h = 1e-5 against round-off ~1e-16 / h ~ 1e-11; 1e-7 leaves margin for
     # curvature at the random states.
     h = 1e-5
     desc = robot(*case)
-    for q, v, tick, model, data in _each(*case):
+    for q, v, tick, model, data in _each(*case, core_kind):
         ends = []
         for sign in (1.0, -1.0):
             _, moved = _pin_state(*case, pin.integrate(model, q, sign * h * v), v)
@@ -95,10 +93,10 @@ def test_linear_nu_e_oplus_is_ee_velocity_relative_to_com_in_ee_axes(case):
         assert rel_err(tick.nu_e_oplus[:3], tick.ee_rotation.T @ rate) < 1e-7
 
 
-def test_gamma_maps_v_to_v_c_w_b_nu_e_oplus(case):
+def test_gamma_maps_v_to_v_c_w_b_nu_e_oplus(case, core_kind):
     desc = robot(*case)
     rng = np.random.default_rng(7)
-    for q, _, tick, model, data in _each(*case):
+    for q, _, tick, model, data in _each(*case, core_kind):
         v = rng.standard_normal(model.nv)
         _, data = _pin_state(*case, q, v)
         nu_e = pin.getFrameVelocity(model, data, desc.ee_frame_id, pin.LOCAL).vector
@@ -107,10 +105,10 @@ def test_gamma_maps_v_to_v_c_w_b_nu_e_oplus(case):
         assert rel_err(tick.gamma @ v, expected) < ROUND_OFF
 
 
-def test_gamma_k_hat_is_zero(redundant_case):
+def test_gamma_k_hat_is_zero(redundant_case, core_kind):
     """The self-motion moves neither the CoM, the base attitude nor the end effector."""
     desc = robot(*redundant_case)
-    for q, _, tick, model, data in _each(*redundant_case):
+    for q, _, tick, model, data in _each(*redundant_case, core_kind):
         k = tick.k_hat
         _, data = _pin_state(*redundant_case, q, k)
         nu_e = pin.getFrameVelocity(model, data, desc.ee_frame_id, pin.LOCAL).vector
@@ -120,34 +118,34 @@ def test_gamma_k_hat_is_zero(redundant_case):
         assert np.all(k[3:6] == 0.0)
 
 
-def test_z_a_transpose_k_hat_is_one(redundant_case):
-    for q, _, tick, model, data in _each(*redundant_case):
+def test_z_a_transpose_k_hat_is_one(redundant_case, core_kind):
+    for q, _, tick, model, data in _each(*redundant_case, core_kind):
         assert tick.z_a @ tick.k_hat == pytest.approx(1.0, abs=ROUND_OFF)
         mass = pin.crba(model, data, q)
         assert rel_err(tick.z_a[3:], (mass @ tick.k_hat / (tick.k_hat @ mass @ tick.k_hat))[3:]) \
             < ROUND_OFF
 
 
-def test_z_a_linear_part_is_zero_k_hat_carries_no_linear_momentum(redundant_case):
-    for q, _, tick, model, data in _each(*redundant_case):
+def test_z_a_linear_part_is_zero_k_hat_carries_no_linear_momentum(redundant_case, core_kind):
+    for q, _, tick, model, data in _each(*redundant_case, core_kind):
         momentum = pin.computeCentroidalMomentum(model, data, q, tick.k_hat)
         assert np.max(np.abs(momentum.linear)) < ROUND_OFF * tick.mass
         assert np.all(tick.z_a[:3] == 0.0)
 
 
-def test_z_a_transpose_x_is_zero_on_task_motions(redundant_case):
+def test_z_a_transpose_x_is_zero_on_task_motions(redundant_case, core_kind):
     rng = np.random.default_rng(11)
-    for q, _, tick, model, data in _each(*redundant_case):
+    for q, _, tick, model, data in _each(*redundant_case, core_kind):
         mass, k = pin.crba(model, data, q), tick.k_hat
         x = rng.standard_normal(model.nv)
         x -= k * (k @ mass @ x) / (k @ mass @ k)  # M-orthogonal to the self-motion
         assert abs(tick.z_a @ x) < ROUND_OFF * np.max(np.abs(x)) * np.max(np.abs(tick.z_a))
 
 
-def test_gamma_ext_inverse_is_gamma_plus_m_and_k_hat(redundant_case):
+def test_gamma_ext_inverse_is_gamma_plus_m_and_k_hat(redundant_case, core_kind):
     # Conditioning: Gamma M^-1 Gamma^T has condition ~ (sigma_max / sigma_G)^2 <= ~1e6 over
     # the samples, so the reference itself carries ~1e-10 relative error.
-    for q, _, tick, model, data in _each(*redundant_case):
+    for q, _, tick, model, data in _each(*redundant_case, core_kind):
         m_inv = np.linalg.inv(pin.crba(model, data, q))
         g = tick.gamma
         g_plus_m = m_inv @ g.T @ np.linalg.inv(g @ m_inv @ g.T)
@@ -159,8 +157,8 @@ def test_gamma_ext_inverse_is_gamma_plus_m_and_k_hat(redundant_case):
         assert rel_err(tick.gamma_ext @ tick.gamma_ext_inv, np.eye(model.nv)) < 1e-9
 
 
-def test_m_hat_is_blockdiag_m_e_m_breve_mu_k(case):
-    for q, _, tick, model, data in _each(*case):
+def test_m_hat_is_blockdiag_m_e_m_breve_mu_k(case, core_kind):
+    for q, _, tick, model, data in _each(*case, core_kind):
         mass = pin.crba(model, data, q)
         inv = np.linalg.inv(tick.gamma_ext)
         m_hat = inv.T @ mass @ inv
@@ -183,10 +181,11 @@ def test_m_hat_is_blockdiag_m_e_m_breve_mu_k(case):
 N_FD = 200
 
 
-def _stencils(name, base, h, count=N_FD):
-    """Ticks at q + s v h, s = -2, -1, 0, 1, 2, in that order on one core (n_hat continuous)."""
+def _stencils(name, base, h, core_kind, count=N_FD):
+    """Ticks at q + s v h, s = -2, -1, 0, 1, 2, in that order on one core of ``core_kind``
+    (n_hat continuous)."""
     desc = robot(name, base)
-    core = DynamicsCore(desc, **NO_FREEZE)
+    core = CORES[core_kind](desc, **NO_FREEZE)
     for q, v in states(name, base)[:count]:
         core.reset()
         yield [core.step(along(desc.model, q, v, s * h), v) for s in (-2.0, -1.0, 0.0, 1.0, 2.0)]
@@ -214,16 +213,16 @@ def _fd_tolerance(tick):
 NEAR_SINGULAR = 1e-3
 
 
-def test_gamma_ext_dot_matches_central_difference(case):
-    for st in _stencils(*case, FD_STEP):
+def test_gamma_ext_dot_matches_central_difference(case, core_kind):
+    for st in _stencils(*case, FD_STEP, core_kind):
         if min(t.sigma_min_j for t in st) < NEAR_SINGULAR:
             continue
         err = rel_err(st[2].gamma_ext_dot, _derivative(st, 'gamma_ext', FD_STEP))
         assert err < _fd_tolerance(st[2]), err
 
 
-def test_m_hat_dot_equals_c_hat_plus_c_hat_transpose(case):
-    for st in _stencils(*case, FD_STEP):
+def test_m_hat_dot_equals_c_hat_plus_c_hat_transpose(case, core_kind):
+    for st in _stencils(*case, FD_STEP, core_kind):
         tick = st[2]
         if min(t.sigma_min_j for t in st) < NEAR_SINGULAR:
             continue
@@ -231,10 +230,10 @@ def test_m_hat_dot_equals_c_hat_plus_c_hat_transpose(case):
         assert err < _fd_tolerance(tick), err
 
 
-def test_passivity_test_catches_a_constant_ruler(redundant_case):
+def test_passivity_test_catches_a_constant_ruler(redundant_case, core_kind):
     """Without z_a_dot the identity above fails by far more than its tolerance."""
     errors = []
-    for st in _stencils(*redundant_case, FD_STEP, count=20):
+    for st in _stencils(*redundant_case, FD_STEP, core_kind, count=20):
         tick = st[2]
         g_dot = tick.gamma_ext_dot.copy()
         g_dot[12] = 0.0
@@ -245,8 +244,8 @@ def test_passivity_test_catches_a_constant_ruler(redundant_case):
     assert np.median(errors) > 100 * 1e-6
 
 
-def test_c_hat_com_row_and_column_vanish(case):
-    for q, v, tick, model, data in _each(*case):
+def test_c_hat_com_row_and_column_vanish(case, core_kind):
+    for q, v, tick, model, data in _each(*case, core_kind):
         scale = max(np.max(np.abs(tick.c_hat)), 1e-300)
         # Round-off of congruences with condition <= ~1e3.
         assert np.max(np.abs(tick.c_hat[:3])) < 1e-9 * scale
@@ -254,9 +253,9 @@ def test_c_hat_com_row_and_column_vanish(case):
         assert np.max(np.abs(tick.c_c)) < 1e-9 * scale
 
 
-def test_c_hat_reproduces_rnea_in_reduced_coordinates(case):
+def test_c_hat_reproduces_rnea_in_reduced_coordinates(case, core_kind):
     """C_hat nu = Gamma_ext^-T (C v - M Gamma_ext^-1 Gamma_ext_dot v), C from Pinocchio."""
-    for q, v, tick, model, data in _each(*case):
+    for q, v, tick, model, data in _each(*case, core_kind):
         c_v = pin.rnea(model, data, q, v, np.zeros(model.nv))  # C v (no gravity: orbit)
         model_g = model.gravity.copy()
         assert np.allclose(model_g.linear, [0, 0, -9.81])

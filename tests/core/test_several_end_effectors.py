@@ -24,7 +24,7 @@ import functools
 import numpy as np
 import pinocchio as pin
 import pytest
-from core_cases import BUS, sample_states
+from core_cases import BUS, CORES, sample_states
 
 from ffm_dynamics.core import DynamicsCore, ParameterError, RobotConfigError, Tier, load_robot
 from ffm_dynamics.core.reference import ReferenceCore, align_basis, polar
@@ -51,8 +51,6 @@ MODELS = {
 COUNTS = {'ur5': (1, 0), 'panda': (1, 1), 'tiago': (1, 2), 'baxter': (2, 2),
           'tiago_pro': (2, 3), 'talos': (2, 16), 'talos4': (4, 4)}
 SAMPLES = 3
-# Both cores run every identity: the compiled tick and the readable NumPy reference.
-CORES = {'compiled': DynamicsCore, 'reference': ReferenceCore}
 
 
 @functools.cache

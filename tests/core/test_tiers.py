@@ -4,7 +4,7 @@
 import numpy as np
 import pinocchio as pin
 import pytest
-from core_cases import ALL_CASES, REDUNDANT_CASES, robot, states
+from core_cases import ALL_CASES, CORES, REDUNDANT_CASES, robot, states
 
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, ParameterError, Tier
 
@@ -24,13 +24,14 @@ def _path_to_singularity(name, base, index, steps=200):
     return out
 
 
-def _core(name, base, **overrides):
-    return DynamicsCore(robot(name, base), **{**SUGGESTED_THRESHOLDS[name], **overrides})
+def _core(name, base, core_kind='compiled', **overrides):
+    """A core of ``core_kind`` (a key of CORES) with the robot's suggested thresholds."""
+    return CORES[core_kind](robot(name, base), **{**SUGGESTED_THRESHOLDS[name], **overrides})
 
 
 @pytest.mark.parametrize('case', ALL_CASES, ids='-'.join)
-def test_tiers_follow_sigma_g_and_give_their_formulas(case):
-    core = _core(*case)
+def test_tiers_follow_sigma_g_and_give_their_formulas(case, core_kind):
+    core = _core(*case, core_kind)
     seen = set()
     for index in range(0, 40, 4):
         for q, v in _path_to_singularity(*case, index, steps=60):
@@ -58,8 +59,8 @@ def test_tiers_follow_sigma_g_and_give_their_formulas(case):
 
 
 @pytest.mark.parametrize('case', ALL_CASES, ids='-'.join)
-def test_frozen_tier_returns_bit_identical_inverse_and_self_motion(case):
-    core = _core(*case)
+def test_frozen_tier_returns_bit_identical_inverse_and_self_motion(case, core_kind):
+    core = _core(*case, core_kind)
     last_good = None
     frozen_ticks = 0
     paths = [_path_to_singularity(*case, index) for index in range(5)]
@@ -78,6 +79,9 @@ def test_frozen_tier_returns_bit_identical_inverse_and_self_motion(case):
 
 @pytest.mark.parametrize('case', REDUNDANT_CASES, ids='-'.join)
 def test_n_hat_never_reverses_in_exact_and_damped_tiers(case):
+    # The compiled core only: the reference's n_hat equals it along such paths
+    # (test_compiled_tick.py), and the rule's general form runs on both
+    # (test_several_end_effectors.py).
     core = _core(*case)
     for index in range(20):
         previous = None
@@ -90,9 +94,9 @@ def test_n_hat_never_reverses_in_exact_and_damped_tiers(case):
 
 
 @pytest.mark.parametrize('case', REDUNDANT_CASES, ids='-'.join)
-def test_frozen_ruler_keeps_passivity_and_com_decoupling(case):
+def test_frozen_ruler_keeps_passivity_and_com_decoupling(case, core_kind):
     """With z_a frozen and z_a_dot = 0, d/dt M_hat = C_hat + C_hat^T still holds."""
-    core = _core(*case)
+    core = _core(*case, core_kind)
     model = robot(*case).model
     h = 1e-5
     checked = 0
