@@ -48,8 +48,9 @@ $(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES) tools/check_toolchain.sh
 		--cmake-args -DBUILD_TESTING=OFF -DPython3_EXECUTABLE="$$(command -v python)"
 	touch $@
 
+# PYTEST_ARGS naming test paths (tests/...) runs those only; otherwise the whole suite.
 test: $(BUILD_STAMP)
-	$(ENV) python -m pytest tests $(PYTEST_ARGS)
+	$(ENV) python -m pytest $(if $(filter tests%,$(PYTEST_ARGS)),,tests) $(PYTEST_ARGS)
 
 # Its own environment and build, from nothing; needs neither .venv nor the colcon workspace.
 test-compat:
