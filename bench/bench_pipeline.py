@@ -1,15 +1,18 @@
 # SPDX-License-Identifier: Apache-2.0
 """Benchmark of the node's in-process cost per joint state (``make bench``): input bytes in,
-the three serialized outputs out, with no DDS.
+the three serialized outputs out, with no DDS, against the compiled floor of the same run.
 
 The node's own path, as ``config/ffm_dynamics.yaml`` builds it (panda on a 100 kg bus): a base
 state and a joint state per tick, as the simulator sends them at 1 kHz, each as the CDR bytes
-a raw subscription takes, decoded (:mod:`ffm_dynamics.runtime.cdr`), paired and stepped
-(:class:`~ffm_dynamics.runtime.session.Session`), and the outputs written as CDR bytes
-(:class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`). Beside it, in the same loop on the same
-ticks, the message path the writer replaces: rclpy messages filled field by field (the tests'
-reference, ``tests/helpers/output_messages.py``) and serialized by rclpy. Prints the medians
-of each part and the ratio of the two output paths; writes bench/results/pipeline.json.
+a raw subscription takes, decoded (:mod:`ffm_dynamics.runtime.cdr`), paired, validated, stepped
+and written as CDR bytes by the compiled tick (:class:`~ffm_dynamics.runtime.session.Session`
+with ``cdr_outputs``, :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`). Beside it, in the same
+loop on the same inputs: the library's path (the ``Tick`` of ``DynamicsCore.step``, written by
+:class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, as ``ffm-analyze`` runs), and the compiled
+floor (``CompiledTick.unavoidable``: the Pinocchio calls and the two SVDs of a tick, as
+``bench_core.py`` measures it) at each input's state. Prints the medians of each part and the
+ratio of the node's path to the floor; writes bench/results/pipeline.json; exits 1 when that
+ratio is above :data:`TARGET_RATIO`.
 """
 
 import argparse
@@ -23,26 +26,23 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 from ffm_dynamics.bag.params_file import load_dynamics
+from ffm_dynamics.core import Tier
 from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.runtime.cdr import base_state_from_cdr, joint_state_from_cdr
 from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics.runtime.session import Served, Session
+from ffm_dynamics_core_cpp import CompiledTick
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from machine import machine  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / 'tests'))  # the message fillers, the writer's reference
-
-from helpers.output_messages import (  # noqa: E402
-    fill_conditioning,
-    fill_reduced_dynamics,
-    fill_self_motion,
-    new_outputs,
-)
-
 CONFIG = ROOT / 'config' / 'ffm_dynamics.yaml'
 RESULTS = Path(__file__).resolve().parent / 'results' / 'pipeline.json'
-#: Target of issue 14: input bytes to the three serialized outputs, per joint state [us].
-TARGET_US = 80.0
+#: Target of issue 19: input bytes to the three serialized outputs, per joint state, at most
+#: this multiple of the compiled floor.
+TARGET_RATIO = 2.0
 ROUNDS, STATES = 7, 400
 Q_ARM = np.array([0.0, -0.3, 0.0, -2.0, 0.0, 1.8, 0.8])
 PERIOD_NS = 1_000_000  # 1 kHz
@@ -68,10 +68,11 @@ def inputs(robot, count):
 
 
 class TimedCore:
-    """The core, its ``step`` timed: the session's own share of pair + step is the rest."""
+    """The core, its ``step`` and ``step_cdr`` timed: the session's own share is the rest."""
 
     def __init__(self, core):
         self.core = core
+        self.n = core.n
         self.step_ns = 0
 
     def step(self, q, v):
@@ -81,56 +82,83 @@ class TimedCore:
         self.step_ns = time.perf_counter_ns() - start
         return tick
 
+    def step_cdr(self, q, v, stamp_ns, world_frame, **kwargs):
+        """``core.step_cdr(...)``, its duration kept in :attr:`step_ns`."""
+        start = time.perf_counter_ns()
+        outputs = self.core.step_cdr(q, v, stamp_ns, world_frame, **kwargs)
+        self.step_ns = time.perf_counter_ns() - start
+        return outputs
+
     def reset(self):
         """``core.reset()``."""
         self.core.reset()
 
 
-def measure(robot, params, core, pairs, rounds):
-    """Per-joint-state timings [us] of each part, over ``rounds`` passes over ``pairs``;
-    ``step`` is the core's share of ``pair_step``."""
+def floor_states(robot, pairs):
+    """Pinocchio's ``(q, v)`` of each input pair, for the compiled floor."""
+    states = []
+    for base_raw, joint_raw in pairs:
+        base, joints = base_state_from_cdr(base_raw), joint_state_from_cdr(joint_raw)
+        q = np.concatenate((base.position, base.quaternion, joints.position))
+        states.append((robot.pinocchio_configuration(q),
+                       np.concatenate((base.twist, joints.velocity))))
+    return states
+
+
+PARTS = ('decode', 'node', 'step_cdr', 'pair_step', 'step', 'write', 'floor')
+
+
+def measure(robot, params, cores, pairs, rounds):
+    """Per-joint-state timings [us] of each part of :data:`PARTS`, over ``rounds`` passes
+    over ``pairs``: the node's path (``decode``, then ``node``: pair + step + write, of which
+    ``step_cdr``), the library's (``pair_step``, of which ``step``, then ``write``) and the
+    compiled ``floor``, interleaved input by input."""
+    node_core, library_core = (TimedCore(core) for core in cores)
     writer = OutputWriter(robot.joint_names, robot.base_frame)
-    messages = new_outputs(robot.joint_names, robot.base_frame, params.world_frame)
-    parts = ('decode', 'pair_step', 'write', 'fill', 'serialize')
-    timings = {part: [] for part in (*parts, 'step')}
-    timed = TimedCore(core)
+    floor = CompiledTick(robot.model, tuple(robot.ee_frame_ids), tuple(Tier))
+    states = floor_states(robot, pairs)
+    floor.step(*states[0])  # the matrices its floor's SVDs take
+    timings = {part: [] for part in PARTS}
     clock = time.perf_counter_ns
     for _ in range(rounds):
-        core.reset()
-        session = Session(timed, robot.joint_names, world_frame=params.world_frame,
-                          stale_timeout=params.stale_timeout)
-        for base_raw, joint_raw in pairs:
+        sessions = []
+        for core, cdr in ((node_core, True), (library_core, False)):
+            core.reset()
+            sessions.append(Session(core, robot.joint_names, world_frame=params.world_frame,
+                                    stale_timeout=params.stale_timeout, cdr_outputs=cdr))
+        node, library = sessions
+        for (base_raw, joint_raw), (q, v) in zip(pairs, states):
             t0 = clock()
             base = base_state_from_cdr(base_raw)
             joints = joint_state_from_cdr(joint_raw)
             t1 = clock()
-            session.base_state(base)
-            served = session.joint_state(joints)
+            node.base_state(base)
+            served = node.joint_state(joints)
             t2 = clock()
+            assert isinstance(served, Served) and served.outputs.reduced_dynamics, served
+            step_cdr_ns = node_core.step_ns
+            t3 = clock()
+            library.base_state(base)
+            served = library.joint_state(joints)
+            t4 = clock()
             assert isinstance(served, Served), served
             tick, stamp_ns = served.tick, served.stamp_ns
             writer.conditioning(tick, stamp_ns)
             writer.self_motion(tick, stamp_ns)
             writer.reduced_dynamics(tick, stamp_ns, served.world_frame, served.q_base,
                                     served.v_base)
-            t3 = clock()
-            stamp = stamp_from_ns(stamp_ns)
-            filled = (fill_conditioning(messages[0], tick, stamp),
-                      fill_self_motion(messages[1], tick, stamp),
-                      fill_reduced_dynamics(messages[2], tick, stamp, served.q_base,
-                                            served.v_base))
-            t4 = clock()
-            for msg in filled:
-                serialize_message(msg)
             t5 = clock()
-            for part, start, end in zip(parts, (t0, t1, t2, t3, t4), (t1, t2, t3, t4, t5)):
-                timings[part].append((end - start) * 1e-3)
-            timings['step'].append(timed.step_ns * 1e-3)
+            floor.unavoidable(q, v)
+            t6 = clock()
+            for part, ns in (('decode', t1 - t0), ('node', t2 - t1), ('step_cdr', step_cdr_ns),
+                             ('pair_step', t4 - t3), ('step', library_core.step_ns),
+                             ('write', t5 - t4), ('floor', t6 - t5)):
+                timings[part].append(ns * 1e-3)
     return timings
 
 
 def main(argv=None):
-    """Measure, print the table, write the JSON; exit 1 when over :data:`TARGET_US`."""
+    """Measure, print the table, write the JSON; exit 1 when over :data:`TARGET_RATIO`."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rounds', type=int, default=ROUNDS,
                         help=f'passes over the {STATES} input pairs (default {ROUNDS})')
@@ -138,42 +166,46 @@ def main(argv=None):
     args = parser.parse_args(argv)
     if args.rounds < 1:
         parser.error(f'--rounds {args.rounds}: at least 1')
-    robot, params, core = load_dynamics(CONFIG)
+    at_start = machine()
+    robot, params, node_core = load_dynamics(CONFIG)
+    library_core = load_dynamics(CONFIG)[2]
     pairs = inputs(robot, STATES)
-    timings = measure(robot, params, core, pairs, args.rounds)
+    timings = measure(robot, params, (node_core, library_core), pairs, args.rounds)
+    at_end = machine()
     med = {part: float(np.median(values)) for part, values in timings.items()}
-    total = {'bytes': float(np.median(np.sum([timings[p] for p in
-                                               ('decode', 'pair_step', 'write')], axis=0))),
-             'messages': float(np.median(np.sum([timings[p] for p in
-                                                  ('decode', 'pair_step', 'fill', 'serialize')],
-                                                 axis=0)))}
-    write_ratio = med['write'] / (med['fill'] + med['serialize'])
+    total = {'node': float(np.median(np.add(timings['decode'], timings['node']))),
+             'library': float(np.median(np.sum([timings[p] for p in
+                                                 ('decode', 'pair_step', 'write')], axis=0)))}
+    ratio = total['node'] / med['floor']
     calls = args.rounds * STATES
     print(f'pipeline bench: one joint state (and its base state) from CDR bytes to the three '
           f'serialized outputs, in-process, median of {calls} each, same run')
-    print(f'{"":<40}{"median [us]":>12}')
+    print(f'machine: {at_start["cpu"]}, {at_start["cores"]} cores, 1-minute load '
+          f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
+    print(f'{"":<52}{"median [us]":>12}')
     rows = (('decode (base + joint state CDR)', med['decode']),
-            ('pair + step (Session)', med['pair_step']),
+            ('node: pair + step + write (Session, cdr_outputs)', med['node']),
+            ('  of which DynamicsCore.step_cdr', med['step_cdr']),
+            ('total, the node\'s path', total['node']),
+            ('library: pair + step (Session, Tick)', med['pair_step']),
             ('  of which DynamicsCore.step', med['step']),
-            ('write: OutputWriter, 3 outputs', med['write']),
-            ('  instead: fill 3 messages', med['fill']),
-            ('  instead: rclpy serialize_message', med['serialize']),
-            ('total, outputs as bytes', total['bytes']),
-            ('total, outputs as messages', total['messages']))
+            ('library: write (OutputWriter, 3 outputs)', med['write']),
+            ('total, the library\'s path', total['library']),
+            ('compiled floor (CompiledTick.unavoidable)', med['floor']))
     for label, value in rows:
-        print(f'{label:<40}{value:>12.1f}')
-    print(f'ratio write / (fill + serialize): {write_ratio:.3f}')
-    met = total['bytes'] <= TARGET_US
-    print(f'target: at most {TARGET_US:g} us per joint state: '
-          + ('met' if met else f'NOT met, over by {total["bytes"] - TARGET_US:.1f} us, '
-             f'of the total: pair + step {med["pair_step"] / total["bytes"]:.0%}, the core\'s '
-             f'step alone {med["step"] / total["bytes"]:.0%}'))
+        print(f'{label:<52}{value:>12.1f}')
+    print(f'ratio node\'s path / compiled floor: {ratio:.2f}')
+    met = ratio <= TARGET_RATIO
+    print(f'target: the node\'s path at most {TARGET_RATIO:g}x the compiled floor: '
+          + ('met' if met else f'NOT met ({ratio:.2f}x; of the path: decode '
+             f'{med["decode"] / total["node"]:.0%}, step_cdr {med["step_cdr"] / total["node"]:.0%}'
+             f', the session\'s own share {(med["node"] - med["step_cdr"]) / total["node"]:.0%})'))
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps({
         'robot': robot.source, 'calls': calls, 'median_us': med, 'total_us': total,
-        'write_over_fill_serialize': write_ratio, 'target_us': TARGET_US, 'met': met,
+        'ratio_to_floor': ratio, 'target_ratio': TARGET_RATIO, 'met': met,
         'python': platform.python_version(), 'numpy': np.__version__,
-        'machine': platform.machine(),
+        'machine': {**at_start, 'load_1min_end': at_end['load_1min']},
     }, indent=2) + '\n')
     print(f'wrote {args.results}')
     return 0 if met else 1

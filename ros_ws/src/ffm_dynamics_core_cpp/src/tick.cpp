@@ -22,6 +22,7 @@
 
 #include <Eigen/Core>
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 
 #include <pinocchio/algorithm/centroidal.hpp>
@@ -29,6 +30,7 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
+#include "cdr_writer.hpp"
 #include "pinocchio_compat.hpp"
 
 #include <algorithm>
@@ -376,6 +378,305 @@ public:
     svd_j_.compute(gamma_ext_.block(6, 6, 6 * m_, n_));
     svd_g_.compute(gamma_ext_.topRows(g_));
   }
+
+  // ---- The outputs as CDR bytes (ffm_dynamics.core.DynamicsCore.step_cdr) ----
+  // A tick whose outputs are the bytes of ffm_dynamics/runtime/cdr_out.py's OutputWriter for
+  // the Tick that step() would return, written from the members (cdr_writer.hpp): no Python
+  // object per tick but the bytes, unless the Tick is asked for too.
+
+  // Conditioning's and SelfMotion's frame_id (the base frame) and SelfMotion's joint_names
+  // (n of them, in model order); the layouts are made anew on the next step_cdr.
+  void set_output_names(const std::string & base_frame, const bp::object & joint_names)
+  {
+    std::vector<std::string> names;
+    const long count = bp::len(joint_names);
+    for (long i = 0; i < count; ++i) {
+      names.push_back(bp::extract<std::string>(joint_names[i])());
+    }
+    if (count != n_) {
+      throw std::invalid_argument(std::to_string(n_) + " joint names expected, got " +
+                                  std::to_string(count));
+    }
+    base_frame_ = base_frame;
+    joint_names_ = names;
+    outputs_laid_out_ = false;
+    world_frame_laid_out_ = false;
+  }
+
+  // One tick at validated float64 q (7+n), v (6+n), as step(); returns (conditioning,
+  // self_motion, reduced_dynamics or None unless `reduced`, the Tier member, sigma_g, the dict
+  // of Tick's fields or None unless `with_tick`), the outputs stamped `stamp_ns` [ns] and
+  // ReducedDynamics in `world_frame`.
+  bp::object step_cdr(const bp::object & q_obj, const bp::object & v_obj, long long stamp_ns,
+                      const std::string & world_frame, bool reduced, bool with_tick)
+  {
+    if (joint_names_.size() != static_cast<std::size_t>(n_)) {
+      throw std::logic_error("set_output_names before step_cdr");
+    }
+    bp::object q_keep, v_keep;
+    const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
+    const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
+
+    coordinated_maps(q, v);
+    conditioning();
+    ee_conditioning();
+    const bool frozen = tier_now_ == kFrozen;
+    j_oplus_inverse(frozen);
+    alpha_sigma_ = alignment_ = 1.0;
+    if (r_ > 0) {
+      self_motion_ruler(frozen);
+    }
+    reduced_dynamics();
+
+    if (r_ > 0) {
+      zetas_.noalias() = gamma_ext_.bottomRows(r_) * v;
+    } else {
+      zetas_.resize(0);
+    }
+    if (tier_now_ == tier_) {
+      ++ticks_in_tier_;
+    } else {
+      tier_ = tier_now_;
+      ticks_in_tier_ = 1;
+    }
+
+    if (!outputs_laid_out_) {
+      lay_out_outputs();
+    }
+    const bp::object conditioning_bytes = write_conditioning(stamp_ns);
+    const bp::object self_motion_bytes = write_self_motion(stamp_ns, frozen);
+    bp::object reduced_bytes;
+    if (reduced) {
+      if (!world_frame_laid_out_ || world_frame != world_frame_) {
+        lay_out_reduced(world_frame);
+      }
+      reduced_bytes = write_reduced(stamp_ns, q, v);
+    }
+    bp::object tick_fields;
+    if (with_tick) {
+      frozen_objects();
+      tick_fields = fields(frozen);
+    } else {
+      keep_history(frozen);
+    }
+    return bp::make_tuple(conditioning_bytes, self_motion_bytes, reduced_bytes,
+                          tiers_[tier_now_], sigma_g_, tick_fields);
+  }
+
+private:
+  // What fields() keeps for the next ticks, without its Python objects: the inverse and the
+  // basis a later frozen tick reuses (their arrays made by frozen_objects() when a Tick needs
+  // them), and the basis the next one continues.
+  void keep_history(bool frozen)
+  {
+    if (!frozen && !freeze_unavailable_) {
+      freeze_j_inv_obj_.reset(nullptr);
+      freeze_j_inv_ = j_inv_;
+      freeze_lambda_ = lambda_now_;
+      if (r_ > 0) {
+        for (auto & obj : freeze_objs_) {
+          obj.reset(nullptr);
+        }
+        freeze_n_ = n_basis_;
+        freeze_k_ = k_basis_;
+        freeze_z_ = z_basis_;
+      }
+      has_freeze_ = true;
+    }
+    if (r_ > 0) {
+      n_prev_ = frozen ? freeze_n_ : n_basis_;
+      has_n_prev_ = true;
+    }
+  }
+
+  // The read-only arrays of the kept inverse and basis, which fields() hands to a frozen Tick,
+  // made from them when keep_history() kept them.
+  void frozen_objects()
+  {
+    if (!has_freeze_) {
+      return;
+    }
+    if (freeze_j_inv_obj_.get() == nullptr) {
+      PyObject * j_inv = matrix_to_numpy(freeze_j_inv_);
+      make_read_only(j_inv);
+      freeze_j_inv_obj_.reset(j_inv);
+    }
+    if (r_ > 0 && freeze_objs_[0].get() == nullptr) {
+      const MatrixXd * kept[3] = {&freeze_n_, &freeze_k_, &freeze_z_};
+      for (int k = 0; k < 3; ++k) {
+        PyObject * arr = matrix_to_numpy(*kept[k]);
+        make_read_only(arr);
+        freeze_objs_[k].reset(arr);
+      }
+    }
+  }
+
+  void lay_out_outputs()
+  {
+    // Conditioning: header, sigma_g, sigma_max, kappa, sigma_min_j, tier, lambda_j, sigma_c2,
+    // sigma_c3, ticks_in_tier, ee_frames, ee_sigma_block, ee_sigma_held, limiting_ee.
+    ffm_cdr::Layout c;
+    c_at_.stamp = c.header(base_frame_);
+    for (auto & offset : c_at_.values) {
+      offset = c.reserve(8);
+    }
+    c_at_.tier = c.reserve(1);
+    for (auto & offset : c_at_.after_tier) {
+      offset = c.reserve(8);
+    }
+    c_at_.ticks = c.reserve(4);
+    std::vector<std::string> ee_names;
+    for (const auto fid : fids_) {
+      ee_names.push_back(model_.frames[fid].name);
+    }
+    c.strings(ee_names);
+    c_at_.block = c.sequence(static_cast<std::size_t>(m_));
+    c_at_.held = c.sequence(static_cast<std::size_t>(m_));
+    c_at_.limiting = c.reserve(4);
+    conditioning_out_ = c;
+    // SelfMotion: header, joint_names, r, n_hat, k_hat, z_a, mu_k, zeta, frozen,
+    // ruler_alignment (sigma_min(Z_a^T K_hat(q))).
+    ffm_cdr::Layout s;
+    s_at_.stamp = s.header(base_frame_);
+    s.strings(joint_names_);
+    s.put(s.reserve(4), static_cast<std::uint32_t>(r_));
+    s_at_.n_hat = s.matrix(n_, r_);
+    s_at_.k_hat = s.matrix(nv_, r_);
+    s_at_.z_a = s.matrix(nv_, r_);
+    s_at_.mu_k = s.matrix(r_, r_);
+    s_at_.zeta = s.sequence(static_cast<std::size_t>(r_));
+    s_at_.frozen = s.reserve(1);
+    s_at_.ruler = s.reserve(8);
+    self_motion_out_ = s;
+    outputs_laid_out_ = true;
+  }
+
+  // ReducedDynamics in `world_frame`: header, mass, v_c, w_b, ee_poses_com (m Poses, 7 float64
+  // each), base_orientation, nu_e_oplus, zeta, the seven matrices, decoupling_residual.
+  void lay_out_reduced(const std::string & world_frame)
+  {
+    ffm_cdr::Layout d;
+    d_at_.stamp = d.header(world_frame);
+    d_at_.mass = d.reserve(8);
+    d_at_.v_c = d.doubles(3);
+    d_at_.w_b = d.doubles(3);
+    d.count(static_cast<std::uint32_t>(m_));
+    d_at_.poses = d.doubles(static_cast<std::size_t>(7 * m_));
+    d_at_.base_orientation = d.doubles(4);
+    d_at_.nu_e = d.sequence(static_cast<std::size_t>(6 * m_));
+    d_at_.zeta = d.sequence(static_cast<std::size_t>(r_));
+    d_at_.gamma = d.matrix(g_, nv_);
+    d_at_.gamma_dot = d.matrix(nv_, nv_);
+    d_at_.m_hat = d.matrix(nv_, nv_);
+    d_at_.c_hat = d.matrix(nv_, nv_);
+    d_at_.m_breve = d.matrix(g_ - 3, g_ - 3);
+    d_at_.c_breve = d.matrix(g_ - 3, g_ - 3);
+    d_at_.c_c = d.matrix(g_ - 3, 3);
+    d_at_.residual = d.reserve(8);
+    reduced_out_ = d;
+    world_frame_ = world_frame;
+    world_frame_laid_out_ = true;
+  }
+
+  static bp::object bytes_of(const ffm_cdr::Layout & layout)
+  {
+    const auto & buf = layout.bytes();
+    PyObject * raw = PyBytes_FromStringAndSize(buf.data(), static_cast<Py_ssize_t>(buf.size()));
+    if (raw == nullptr) {
+      bp::throw_error_already_set();
+    }
+    return bp::object(bp::handle<>(raw));
+  }
+
+  bp::object write_conditioning(long long stamp_ns)
+  {
+    ffm_cdr::Layout & c = conditioning_out_;
+    c.put_stamp(c_at_.stamp, stamp_ns);
+    const auto & s = svd_j_.s();
+    const double values[4] = {sigma_g_, sigma_max_, kappa_, s(s.size() - 1)};
+    for (int k = 0; k < 4; ++k) {
+      c.put(c_at_.values[k], values[k]);
+    }
+    c.put(c_at_.tier, static_cast<std::uint8_t>(tier_now_));
+    const double after_tier[3] = {lambda_now_, sigma_c2_, sigma_c3_};
+    for (int k = 0; k < 3; ++k) {
+      c.put(c_at_.after_tier[k], after_tier[k]);
+    }
+    c.put(c_at_.ticks, static_cast<std::uint32_t>(ticks_in_tier_));
+    c.put_matrix(c_at_.block, block_.transpose());
+    c.put_matrix(c_at_.held, held_.transpose());
+    c.put(c_at_.limiting, static_cast<std::uint32_t>(limiting_));
+    return bytes_of(c);
+  }
+
+  bp::object write_self_motion(long long stamp_ns, bool frozen)
+  {
+    ffm_cdr::Layout & s = self_motion_out_;
+    s.put_stamp(s_at_.stamp, stamp_ns);
+    if (r_ > 0) {
+      s.put_matrix(s_at_.n_hat, n_basis_);
+      s.put_matrix(s_at_.k_hat, k_basis_);
+      s.put_matrix(s_at_.z_a, z_basis_);
+      s.put_matrix(s_at_.mu_k, m_hat_.bottomRightCorner(r_, r_));
+      s.put_matrix(s_at_.zeta, zetas_.transpose());
+    }
+    s.put(s_at_.frozen, static_cast<std::uint8_t>(frozen ? 1 : 0));
+    s.put(s_at_.ruler, alpha_sigma_);
+    return bytes_of(s);
+  }
+
+  template <typename Q, typename V>
+  bp::object write_reduced(long long stamp_ns, const Q & q, const V & v)
+  {
+    ffm_cdr::Layout & d = reduced_out_;
+    d.put_stamp(d_at_.stamp, stamp_ns);
+    d.put(d_at_.mass, mass_);
+    d.put_matrix(d_at_.v_c, nu_.head(3).transpose());
+    d.put_matrix(d_at_.w_b, v.segment(3, 3).transpose());
+    Eigen::Matrix<double, Eigen::Dynamic, 7, Eigen::RowMajor> poses(m_, 7);
+    for (Index i = 0; i < m_; ++i) {
+      poses.row(i).head(3) = positions_.row(i);
+      // The unit quaternion x y z w of R_wei, w >= 0 (as cdr_out._quaternion_xyzw).
+      const Eigen::Quaterniond rotation = Eigen::Quaterniond(rotations_[i]).normalized();
+      const Eigen::Vector4d xyzw = rotation.coeffs();
+      poses.row(i).tail(4) = (xyzw(3) >= 0.0 ? 1.0 : -1.0) * xyzw.transpose();
+    }
+    d.put_matrix(d_at_.poses, poses);
+    d.put_matrix(d_at_.base_orientation, q.segment(3, 4).transpose());
+    d.put_matrix(d_at_.nu_e, nu_.tail(6 * m_).transpose());
+    if (r_ > 0) {
+      d.put_matrix(d_at_.zeta, zetas_.transpose());
+    }
+    d.put_matrix(d_at_.gamma, gamma_ext_.topRows(g_));
+    d.put_matrix(d_at_.gamma_dot, gamma_ext_dot_);
+    d.put_matrix(d_at_.m_hat, m_hat_);
+    d.put_matrix(d_at_.c_hat, c_hat_);
+    d.put_matrix(d_at_.m_breve, m_hat_.block(3, 3, g_ - 3, g_ - 3));
+    d.put_matrix(d_at_.c_breve, c_hat_.block(3, 3, g_ - 3, g_ - 3));
+    d.put_matrix(d_at_.c_c, c_hat_.block(3, 0, g_ - 3, 3));
+    d.put(d_at_.residual, residual_);
+    return bytes_of(d);
+  }
+
+  std::string base_frame_, world_frame_;
+  std::vector<std::string> joint_names_;
+  bool outputs_laid_out_ = false, world_frame_laid_out_ = false;
+  ffm_cdr::Layout conditioning_out_, self_motion_out_, reduced_out_;
+  struct
+  {
+    std::size_t stamp, values[4], tier, after_tier[3], ticks, block, held, limiting;
+  } c_at_{};
+  struct
+  {
+    std::size_t stamp, n_hat, k_hat, z_a, mu_k, zeta, frozen, ruler;
+  } s_at_{};
+  struct
+  {
+    std::size_t stamp, mass, v_c, w_b, poses, base_orientation, nu_e, zeta, gamma, gamma_dot,
+      m_hat, c_hat, m_breve, c_breve, c_c, residual;
+  } d_at_{};
+
+  // ---- end of the outputs as CDR bytes ----
 
 private:
   // theory.md §Dynamics and §Coordinated map Gamma: the Pinocchio calls, then Gamma and
@@ -918,5 +1219,12 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
          "One tick at validated float64 q (7+n), v (6+n): the dict of Tick's fields.")
     .def("unavoidable", &CompiledTick::unavoidable, bp::args("self", "q", "v"),
          "Only the Pinocchio calls and the two SVDs of a tick (the bench's compiled "
-         "floor); changes no state a tick reads.");
+         "floor); changes no state a tick reads.")
+    .def("set_output_names", &CompiledTick::set_output_names,
+         bp::args("self", "base_frame", "joint_names"),
+         "The base frame and the n arm joint names the CDR outputs of step_cdr carry.")
+    .def("step_cdr", &CompiledTick::step_cdr,
+         bp::args("self", "q", "v", "stamp_ns", "world_frame", "reduced", "with_tick"),
+         "One tick as step, its outputs as CDR bytes: (conditioning, self_motion, "
+         "reduced_dynamics or None, tier, sigma_g, the dict of Tick's fields or None).");
 }

@@ -16,7 +16,7 @@ from ffm_dynamics_core_cpp import CompiledTick
 from .reference import INVERSE_FLOOR, LU_FLOOR
 from .robot import check_counts
 from .state import validate_state
-from .tick import Tick, tick_from_fields
+from .tick import Tick, TickCdr, tick_from_fields
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier
 
 __all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
@@ -50,6 +50,8 @@ class DynamicsCore:
         self._tick = CompiledTick(robot.model, tuple(robot.ee_frame_ids),
                                   (Tier.EXACT, Tier.DAMPED, Tier.FROZEN))
         self._compiled_step = self._tick.step
+        self._tick.set_output_names(robot.base_frame, tuple(robot.joint_names))
+        self._compiled_step_cdr = self._tick.step_cdr
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -83,3 +85,23 @@ class DynamicsCore:
         if self._to_pinocchio is not None:
             q = self._to_pinocchio(q)
         return tick_from_fields(self._compiled_step(q, v))
+
+    def step_cdr(self, q: ArrayLike, v: ArrayLike, stamp_ns: int, world_frame: str, *,
+                 reduced_dynamics: bool = True, tick: bool = False) -> TickCdr:
+        """One tick as :meth:`step`, its outputs written as CDR bytes by the compiled tick.
+
+        The bytes are those :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` writes from the
+        :class:`Tick` of :meth:`step` (``tests/runtime/test_compiled_outputs.py`` compares
+        them): ``Conditioning`` and ``SelfMotion`` with the robot's base frame and arm joint
+        names, ``ReducedDynamics`` (when ``reduced_dynamics``) in ``world_frame``, with
+        ``base_orientation`` ``q[3:7]`` and ``w_b`` ``v[3:6]``; all stamped ``stamp_ns`` [ns].
+        ``tick``: also make the :class:`Tick` (as :meth:`step` does on every call). Raises as
+        :meth:`step`.
+        """
+        q, v = validate_state(q, v, self._nq, self._nv)
+        if self._to_pinocchio is not None:
+            q = self._to_pinocchio(q)
+        conditioning, self_motion, reduced, tier, sigma_g, fields = self._compiled_step_cdr(
+            q, v, stamp_ns, world_frame, reduced_dynamics, tick)
+        return TickCdr(conditioning, self_motion, reduced, tier, sigma_g,
+                       None if fields is None else tick_from_fields(fields))

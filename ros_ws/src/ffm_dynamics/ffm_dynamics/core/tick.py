@@ -2,12 +2,13 @@
 """The result of one tick of :class:`~ffm_dynamics.core.dynamics.DynamicsCore`."""
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
 from .tiers import Tier
 
-__all__ = ['Tick', 'tick_from_fields']
+__all__ = ['Tick', 'TickCdr', 'tick_from_fields']
 
 
 @dataclass(frozen=True)
@@ -183,3 +184,27 @@ def tick_from_fields(fields):
     tick = _new(Tick)
     _setattr(tick, '__dict__', fields)
     return tick
+
+
+class TickCdr(NamedTuple):
+    """One tick of :meth:`~ffm_dynamics.core.dynamics.DynamicsCore.step_cdr`: the node's three
+    outputs as the CDR bytes a publisher sends (XCDR1 in the host's byte order, the bytes of
+    :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` for the same tick), the tier and
+    sigma_G the node's health keeps, and the :class:`Tick` when it was asked for.
+
+    An immutable tuple rather than a frozen dataclass: it is made on every tick of the node,
+    and a tuple's construction is the cheapest of the typed records.
+    """
+
+    conditioning: bytes
+    """``ffm_dynamics_msgs/Conditioning``, frame_id the base frame."""
+    self_motion: bytes
+    """``ffm_dynamics_msgs/SelfMotion``, frame_id the base frame."""
+    reduced_dynamics: bytes | None
+    """``ffm_dynamics_msgs/ReducedDynamics`` in the world frame given, None when not asked."""
+    tier: Tier
+    sigma_g: float
+    """sigma_min(Gamma), as :attr:`Tick.sigma_g`."""
+    tick: Tick | None
+    """The :class:`Tick` that :meth:`~ffm_dynamics.core.dynamics.DynamicsCore.step` would have
+    returned, when asked for; else None (no Python object of its fields was made)."""

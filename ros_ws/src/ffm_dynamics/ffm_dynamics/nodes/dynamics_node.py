@@ -17,7 +17,9 @@ unusable one is refused with its reason in the log and ``/diagnostics``.
 
 Outputs, reliable, every tick: ``~/conditioning``, ``~/self_motion``, ``~/reduced_dynamics``
 (every ``reduced_dynamics_decimation``-th tick), each stamped with the joint state the tick
-used and published as the CDR bytes :mod:`ffm_dynamics.runtime.cdr_out` writes from the tick;
+used and published as the CDR bytes the compiled tick writes
+(:meth:`ffm_dynamics.core.DynamicsCore.step_cdr`, the bytes of
+:mod:`ffm_dynamics.runtime.cdr_out` for the same tick);
 ``/diagnostics`` every ``diagnostics_period``; ``~/markers`` (RViz, world frame, see
 :mod:`ffm_dynamics.ros.markers`) at ``markers_rate`` while subscribed. All numbers are the
 core's (:mod:`ffm_dynamics.core`): the node is DDS glue around
@@ -67,7 +69,6 @@ from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.ros.robot_description import DescriptionSubscription
 from ffm_dynamics.ros.spin import serve
 from ffm_dynamics.ros.stamps import stamp_from_ns
-from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics.runtime.cli import USAGE_STATUS
 from ffm_dynamics.runtime.health import Health
 from ffm_dynamics.runtime.session import Pending, Rejected, Served, Session, Waiting
@@ -110,7 +111,6 @@ class DynamicsNode(Node):
         refused = lean_wait.unsupported()
         self._pair_wait = self._usable_pair_wait(refused)
         self.robot = self.core = self.session = self._last_served = None
-        self._outputs = None
         self._newest_only = self._sheds_backlog(refused)
         self._overload_logged = -OVERLOAD_LOG_PERIOD
         self.health = Health(self.get_clock().now().nanoseconds)
@@ -173,9 +173,9 @@ class DynamicsNode(Node):
             core, robot.joint_names, world_frame=self.params.world_frame,
             stale_timeout=self.params.stale_timeout,
             decimation=self.params.reduced_dynamics_decimation,
-            tick_mode=self.params.tick_mode, health=self.health, pair_wait=self._pair_wait)
+            tick_mode=self.params.tick_mode, health=self.health, pair_wait=self._pair_wait,
+            cdr_outputs=True)
         self.health.waiting_for = 'base_state'
-        self._outputs = OutputWriter(robot.joint_names, robot.base_frame)
         self._last_served = None
         self._self_motion_points = SelfMotionPoints(robot)
         self.get_logger().info(
@@ -288,22 +288,25 @@ class DynamicsNode(Node):
                                       throttle_duration_sec=LOG_THROTTLE)
 
     def _publish(self, served: Served):
-        """Publish the tick's outputs as CDR bytes written from its arrays (no messages)."""
-        outputs, tick, stamp_ns = self._outputs, served.tick, served.stamp_ns
-        self._pub_conditioning.publish(outputs.conditioning(tick, stamp_ns))
-        self._pub_self_motion.publish(outputs.self_motion(tick, stamp_ns))
-        # The largest message (about 7 kB): written only for a listener.
-        if served.reduced_dynamics and self._pub_reduced.get_subscription_count():
-            self._pub_reduced.publish(outputs.reduced_dynamics(
-                tick, stamp_ns, served.world_frame, served.q_base, served.v_base))
-        self._last_served = served
+        """Publish the tick's outputs, the CDR bytes the compiled tick wrote (no messages)."""
+        outputs = served.outputs
+        self._pub_conditioning.publish(outputs.conditioning)
+        self._pub_self_motion.publish(outputs.self_motion)
+        # The largest message (about 7 kB): sent only to a listener.
+        if outputs.reduced_dynamics is not None and self._pub_reduced.get_subscription_count():
+            self._pub_reduced.publish(outputs.reduced_dynamics)
+        if served.tick is not None:
+            self._last_served = served
         self.health.published()
 
     def _publish_markers(self):
-        """``~/markers`` of the latest tick at the base pose it was computed with, built only
-        for a listener (RViz)."""
+        """``~/markers`` of the latest tick that carries its Tick (one asked for at each call
+        while RViz listens), at the base pose it was computed with."""
+        if self.session is None or not self._pub_markers.get_subscription_count():
+            return
+        self.session.want_tick()
         served = self._last_served
-        if served is None or not self._pub_markers.get_subscription_count():
+        if served is None:
             return
         q_base = served.q_base
         points = self._self_motion_points.motion(np.concatenate((q_base, served.q_arm)),

@@ -76,7 +76,8 @@ class Health:
             self.joint_states += count
 
     def ticked(self, tick):
-        """Count a tick of the core and keep its tier and sigma_G."""
+        """Count a tick of the core and keep its tier and sigma_G (of a ``Tick`` or a
+        ``TickCdr``)."""
         self.ticks += 1
         self._window['ticks'] += 1
         self.last_tier = tick.tier

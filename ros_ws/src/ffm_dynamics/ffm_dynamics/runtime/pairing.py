@@ -90,12 +90,16 @@ class InputPairing:
 
     def tick(self, joints: JointStateInput):
         """Step the core on a joint state and the base state paired with it; return the Tick."""
+        return self.core.step(*self.state(joints))
+
+    def state(self, joints: JointStateInput) -> tuple[np.ndarray, np.ndarray]:
+        """The ``(q, v)`` of a joint state and the base state paired with it (rules 1 to 5),
+        for the core to step on (rule 6)."""
         positions, velocities = self.reader.read(joints)
         self.tick_positions = positions
         q_base, v_base = self.tick_base = self._base_for(joints.stamp_ns)
         # The base part was validated when accepted; the core's step validates the whole.
-        return self.core.step(np.concatenate((q_base, positions)),
-                              np.concatenate((v_base, velocities)))
+        return np.concatenate((q_base, positions)), np.concatenate((v_base, velocities))
 
     def _base_for(self, stamp_ns):
         """``(q_base, v_base)`` to pair with a joint state stamped ``stamp_ns``; refuse one

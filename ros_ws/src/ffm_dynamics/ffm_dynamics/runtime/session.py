@@ -5,9 +5,10 @@ Transport-free (no ROS module): the node (:mod:`ffm_dynamics.nodes.dynamics_node
 CDR bytes its raw subscriptions take, the offline analyser (:mod:`ffm_dynamics.bag.analysis`)
 those of a bag's messages, either may hand it decoded :mod:`ffm_dynamics.runtime.inputs`
 instead. For each input it returns what to do: :class:`Served` (a core ``Tick`` to write the
-outputs from), :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state
-before the first valid base state: nothing is wrong, nothing to publish), :class:`Pending` (a
-joint state held for the base state of its stamp, see below) or None (nothing to report).
+outputs from, or, with ``cdr_outputs``, the outputs as CDR bytes written by the compiled
+tick), :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state before the
+first valid base state: nothing is wrong, nothing to publish), :class:`Pending` (a joint state
+held for the base state of its stamp, see below) or None (nothing to report).
 It owns the rule of :mod:`ffm_dynamics.runtime.pairing`, the rejection counters and rates of
 :class:`~ffm_dynamics.runtime.health.Health`, the world frame of the outputs and the
 decimation of ``reduced_dynamics``.
@@ -35,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ffm_dynamics.core import InvalidStateError, Tick
+from ffm_dynamics.core.tick import TickCdr
 
 from .cdr import base_state_from_cdr, joint_state_from_cdr
 from .health import Health
@@ -52,9 +54,11 @@ BACKLOGS = ('newest', 'all')
 
 @dataclass(frozen=True, slots=True)
 class Served:
-    """A tick to publish: the outputs of ``tick``, stamped ``stamp_ns``."""
+    """A tick to publish: the outputs of ``tick`` (or ``outputs``), stamped ``stamp_ns``."""
 
-    tick: Tick
+    tick: Tick | None
+    """The core's Tick; with ``cdr_outputs`` (see :class:`Session`), only when
+    :meth:`Session.want_tick` asked for it, else None."""
     stamp_ns: int
     """The joint state's ``header.stamp`` [ns]."""
     world_frame: str
@@ -67,6 +71,9 @@ class Served:
     """(6,) the base part of the ``v`` the tick used: twist in the base frame [m/s, rad/s]."""
     q_arm: np.ndarray
     """(n,) the arm joint positions the tick used [rad or m], in the robot's joint order."""
+    outputs: TickCdr | None = None
+    """With ``cdr_outputs``: the three outputs as CDR bytes written by the compiled tick
+    (``reduced_dynamics`` only when due), else None."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -109,11 +116,16 @@ class Session:
     ``reduced_dynamics``.
     ``health`` carries the counters on from an earlier session (a node whose model was
     rebuilt); by default they start afresh at ``start_ns``.
+    ``cdr_outputs``: step with :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`, so that a
+    :class:`Served` carries the outputs as CDR bytes (``outputs``) and no ``tick`` unless
+    :meth:`want_tick` asked for one (the node's path); the rules, counters and outcomes are
+    the same either way.
     """
 
     def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
                  decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0,
-                 health: Health | None = None, pair_wait: float = 0.0):
+                 health: Health | None = None, pair_wait: float = 0.0,
+                 cdr_outputs: bool = False):
         if tick_mode not in TICK_MODES:
             raise ValueError(f'tick_mode {tick_mode!r} is not one of {TICK_MODES}')
         self.pairing = InputPairing(core, joint_names, stale_timeout)
@@ -128,6 +140,13 @@ class Session:
         self._pair_wait_ns = round(pair_wait * 1e9)
         self._pending = None
         """``(JointStateInput, Pending)`` of the joint state held, or None."""
+        self._step_cdr = core.step_cdr if cdr_outputs else None
+        self._tick_wanted = False
+
+    def want_tick(self):
+        """With ``cdr_outputs``: the next :class:`Served` carries its ``tick`` too (the node's
+        markers ask for one at their rate)."""
+        self._tick_wanted = True
 
     @property
     def pending(self) -> Pending | None:
@@ -230,8 +249,16 @@ class Session:
         return self._tick(joints)
 
     def _tick(self, joints: JointStateInput, late: bool = False) -> Outcome:
+        due = self._decimation_count + 1 >= self.decimation
+        outputs = None
         try:
-            tick = self.pairing.tick(joints)
+            if self._step_cdr is None:
+                tick = self.pairing.tick(joints)
+            else:
+                q, v = self.pairing.state(joints)
+                outputs = self._step_cdr(q, v, joints.stamp_ns, self.world_frame,
+                                         reduced_dynamics=due, tick=self._tick_wanted)
+                tick = outputs.tick
         except InputError as exc:
             if exc.reason != 'no_base_state':
                 return self._reject(exc.reason, str(exc))
@@ -241,13 +268,12 @@ class Session:
             return self._reject(f'joint_state_{exc.reason}', str(exc))
         except Exception as exc:  # noqa: BLE001 - nothing in a tick may end the session
             return self._reject('numerical_failure', f'{type(exc).__name__}: {exc}')
-        self.health.ticked(tick)
+        self.health.ticked(tick if outputs is None else outputs)
         exact = self.pairing.tick_base_stamp_ns == joints.stamp_ns
         self.health.paired('exact' if exact else 'late' if late else 'other')
-        self._decimation_count += 1
-        due = self._decimation_count >= self.decimation
-        if due:
-            self._decimation_count = 0
+        self._decimation_count = 0 if due else self._decimation_count + 1
+        if tick is not None:
+            self._tick_wanted = False
         q_base, v_base = self.pairing.tick_base
         return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base,
-                      self.pairing.tick_positions)
+                      self.pairing.tick_positions, outputs)
