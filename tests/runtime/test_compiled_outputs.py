@@ -8,14 +8,21 @@ through ``step`` and the Python writer, the other through ``step_cdr``: random s
 path, thresholds set around each state's sigma_G so that the three tiers come in a random order
 (a frozen tick reusing what the compiled path kept), a reset part way, stamps of both signs and
 world frames of every length mod 8. Equality is exact: both sides copy the same float64 bits.
-The Tick that ``step_cdr`` makes when asked is the one ``step`` returns, field by field.
+The Tick that ``last_tick`` makes after a ``step_cdr`` is the one ``step`` returned, field by
+field, and making it changes nothing of the ticks that follow.
 """
 
 import numpy as np
 import pinocchio as pin
 import pytest
 
-from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tier, load_robot
+from ffm_dynamics.core import (
+    SUGGESTED_THRESHOLDS,
+    DynamicsCore,
+    InvalidStateError,
+    Tier,
+    load_robot,
+)
 from ffm_dynamics.runtime.cdr_out import OutputWriter
 
 # One EE with r = 1 (panda) and r = 0 (ur5), two EEs with r = 2 (baxter) and r = 3 (tiago_pro).
@@ -66,11 +73,10 @@ def test_step_cdr_writes_the_bytes_of_output_writer(name):
             core.set_thresholds(sigma_c2=c2 * sigma, sigma_c3=c3 * sigma, hysteresis=0.0)
         stamp_ns = int(rng.integers(-2**31 * 10**9, 2**31 * 10**9)) if k % 7 else -1
         world = FRAMES[k % len(FRAMES)]
-        reduced, with_tick = bool(rng.random() < 0.8), bool(rng.random() < 0.3)
+        reduced, asks = bool(rng.random() < 0.8), bool(rng.random() < 0.3)
 
         tick = python_core.step(q, v)
-        out = compiled_core.step_cdr(q, v, stamp_ns, world, reduced_dynamics=reduced,
-                                     tick=with_tick)
+        out = compiled_core.step_cdr(q, v, stamp_ns, world, reduced_dynamics=reduced)
         where = f'{name} step {k} ({tick.tier.name})'
         assert out.tier is tick.tier and out.sigma_g == tick.sigma_g, where
         assert out.conditioning == writer.conditioning(tick, stamp_ns), where
@@ -80,23 +86,34 @@ def test_step_cdr_writes_the_bytes_of_output_writer(name):
                 tick, stamp_ns, world, q[:7], v[:6]), where
         else:
             assert out.reduced_dynamics is None, where
-        if with_tick:
-            _assert_ticks_equal(tick, out.tick)
-            assert not out.tick.j_oplus_inv.flags.writeable or not tick.frozen, where
+        if asks:
+            for _ in range(1 + k % 2):
+                last = compiled_core.last_tick()
+                _assert_ticks_equal(tick, last)
+                assert not last.j_oplus_inv.flags.writeable or not tick.frozen, where
             asked += 1
-        else:
-            assert out.tick is None, where
         tiers.add(tick.tier)
     assert tiers == set(Tier) and asked > 0, (tiers, asked)
 
 
-def test_step_cdr_refuses_a_state_as_step_does(core):
+def test_step_cdr_refuses_a_state_as_step_does_and_then_has_no_last_tick(core):
     q = np.zeros(7 + core.n)
     q[6] = 1.0
     v = np.zeros(6 + core.n)
+    assert core.last_tick() is None
+    core.step_cdr(q, v, 0, 'world')
+    assert core.last_tick() is not None
     v[7] = np.nan
-    with pytest.raises(Exception) as by_step:
+    with pytest.raises(InvalidStateError) as by_step:
         core.step(q, v)
-    with pytest.raises(type(by_step.value)) as by_step_cdr:
+    with pytest.raises(InvalidStateError) as by_step_cdr:
         core.step_cdr(q, v, 0, 'world')
     assert by_step_cdr.value.reason == by_step.value.reason == 'nan'
+    assert core.last_tick() is None
+    v[7] = 0.0
+    core.step_cdr(q, v, 0, 'world')
+    core.reset()
+    assert core.last_tick() is None
+    core.step_cdr(q, v, 0, 'world')
+    core.step(q, v)
+    assert core.last_tick() is None

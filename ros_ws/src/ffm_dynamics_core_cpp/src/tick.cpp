@@ -382,7 +382,7 @@ public:
   // ---- The outputs as CDR bytes (ffm_dynamics.core.DynamicsCore.step_cdr) ----
   // A tick whose outputs are the bytes of ffm_dynamics/runtime/cdr_out.py's OutputWriter for
   // the Tick that step() would return, written from the members (cdr_writer.hpp): no Python
-  // object per tick but the bytes, unless the Tick is asked for too.
+  // object per tick but the bytes; the Tick's fields only when asked for, after the tick.
 
   // Conditioning's and SelfMotion's frame_id (the base frame) and SelfMotion's joint_names
   // (n of them, in model order); the layouts are made anew on the next step_cdr.
@@ -404,11 +404,10 @@ public:
   }
 
   // One tick at validated float64 q (7+n), v (6+n), as step(); returns (conditioning,
-  // self_motion, reduced_dynamics or None unless `reduced`, the Tier member, sigma_g, the dict
-  // of Tick's fields or None unless `with_tick`), the outputs stamped `stamp_ns` [ns] and
-  // ReducedDynamics in `world_frame`.
+  // self_motion, reduced_dynamics or None unless `reduced`, the Tier member, sigma_g), the
+  // outputs stamped `stamp_ns` [ns] and ReducedDynamics in `world_frame`.
   bp::object step_cdr(const bp::object & q_obj, const bp::object & v_obj, long long stamp_ns,
-                      const std::string & world_frame, bool reduced, bool with_tick)
+                      const std::string & world_frame, bool reduced)
   {
     if (joint_names_.size() != static_cast<std::size_t>(n_)) {
       throw std::logic_error("set_output_names before step_cdr");
@@ -452,15 +451,18 @@ public:
       }
       reduced_bytes = write_reduced(stamp_ns, q, v);
     }
-    bp::object tick_fields;
-    if (with_tick) {
-      frozen_objects();
-      tick_fields = fields(frozen);
-    } else {
-      keep_history(frozen);
-    }
+    keep_history(frozen);
     return bp::make_tuple(conditioning_bytes, self_motion_bytes, reduced_bytes,
-                          tiers_[tier_now_], sigma_g_, tick_fields);
+                          tiers_[tier_now_], sigma_g_);
+  }
+
+  // The dict of the Tick of the last step_cdr, as step() would have returned it. Only right
+  // after that step_cdr succeeded (no reset, step or failed step since: the caller keeps to
+  // that): fields() then keeps what keep_history() kept, so the history is unchanged.
+  bp::object last_tick_fields()
+  {
+    frozen_objects();
+    return fields(tier_now_ == kFrozen);
   }
 
 private:
@@ -1224,7 +1226,9 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
          bp::args("self", "base_frame", "joint_names"),
          "The base frame and the n arm joint names the CDR outputs of step_cdr carry.")
     .def("step_cdr", &CompiledTick::step_cdr,
-         bp::args("self", "q", "v", "stamp_ns", "world_frame", "reduced", "with_tick"),
+         bp::args("self", "q", "v", "stamp_ns", "world_frame", "reduced"),
          "One tick as step, its outputs as CDR bytes: (conditioning, self_motion, "
-         "reduced_dynamics or None, tier, sigma_g, the dict of Tick's fields or None).");
+         "reduced_dynamics or None, tier, sigma_g).")
+    .def("last_tick_fields", &CompiledTick::last_tick_fields, bp::args("self"),
+         "The dict of Tick's fields of the last step_cdr, right after it succeeded.");
 }

@@ -52,6 +52,7 @@ class DynamicsCore:
         self._compiled_step = self._tick.step
         self._tick.set_output_names(robot.base_frame, tuple(robot.joint_names))
         self._compiled_step_cdr = self._tick.step_cdr
+        self._last_cdr = False
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -72,6 +73,7 @@ class DynamicsCore:
 
     def reset(self) -> None:
         """Forget the history: the next tick behaves as the first."""
+        self._last_cdr = False
         self._tick.reset()
 
     def step(self, q: ArrayLike, v: ArrayLike) -> Tick:
@@ -81,13 +83,14 @@ class DynamicsCore:
         ``(cos, sin)`` here). Raises :class:`~ffm_dynamics.core.errors.InvalidStateError` for
         unusable input.
         """
+        self._last_cdr = False
         q, v = validate_state(q, v, self._nq, self._nv)
         if self._to_pinocchio is not None:
             q = self._to_pinocchio(q)
         return tick_from_fields(self._compiled_step(q, v))
 
     def step_cdr(self, q: ArrayLike, v: ArrayLike, stamp_ns: int, world_frame: str, *,
-                 reduced_dynamics: bool = True, tick: bool = False) -> TickCdr:
+                 reduced_dynamics: bool = True) -> TickCdr:
         """One tick as :meth:`step`, its outputs written as CDR bytes by the compiled tick.
 
         The bytes are those :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` writes from the
@@ -95,13 +98,21 @@ class DynamicsCore:
         them): ``Conditioning`` and ``SelfMotion`` with the robot's base frame and arm joint
         names, ``ReducedDynamics`` (when ``reduced_dynamics``) in ``world_frame``, with
         ``base_orientation`` ``q[3:7]`` and ``w_b`` ``v[3:6]``; all stamped ``stamp_ns`` [ns].
-        ``tick``: also make the :class:`Tick` (as :meth:`step` does on every call). Raises as
-        :meth:`step`.
+        No Tick is made (:meth:`last_tick` makes it). Raises as :meth:`step`.
         """
+        self._last_cdr = False
         q, v = validate_state(q, v, self._nq, self._nv)
         if self._to_pinocchio is not None:
             q = self._to_pinocchio(q)
-        conditioning, self_motion, reduced, tier, sigma_g, fields = self._compiled_step_cdr(
-            q, v, stamp_ns, world_frame, reduced_dynamics, tick)
-        return TickCdr(conditioning, self_motion, reduced, tier, sigma_g,
-                       None if fields is None else tick_from_fields(fields))
+        outputs = TickCdr(*self._compiled_step_cdr(q, v, stamp_ns, world_frame,
+                                                   reduced_dynamics))
+        self._last_cdr = True
+        return outputs
+
+    def last_tick(self) -> Tick | None:
+        """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have
+        returned it); None unless the core's last call was a :meth:`step_cdr` that succeeded
+        (after a :meth:`reset`, a :meth:`step` or a refused state: None)."""
+        if not self._last_cdr:
+            return None
+        return tick_from_fields(self._tick.last_tick_fields())

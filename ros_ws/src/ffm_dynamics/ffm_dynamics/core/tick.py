@@ -189,8 +189,9 @@ def tick_from_fields(fields):
 class TickCdr(NamedTuple):
     """One tick of :meth:`~ffm_dynamics.core.dynamics.DynamicsCore.step_cdr`: the node's three
     outputs as the CDR bytes a publisher sends (XCDR1 in the host's byte order, the bytes of
-    :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` for the same tick), the tier and
-    sigma_G the node's health keeps, and the :class:`Tick` when it was asked for.
+    :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` for the same tick), and the tier and
+    sigma_G the node's health keeps. The :class:`Tick` is made only when asked for
+    (:meth:`~ffm_dynamics.core.dynamics.DynamicsCore.last_tick`).
 
     An immutable tuple rather than a frozen dataclass: it is made on every tick of the node,
     and a tuple's construction is the cheapest of the typed records.
@@ -205,6 +206,3 @@ class TickCdr(NamedTuple):
     tier: Tier
     sigma_g: float
     """sigma_min(Gamma), as :attr:`Tick.sigma_g`."""
-    tick: Tick | None
-    """The :class:`Tick` that :meth:`~ffm_dynamics.core.dynamics.DynamicsCore.step` would have
-    returned, when asked for; else None (no Python object of its fields was made)."""

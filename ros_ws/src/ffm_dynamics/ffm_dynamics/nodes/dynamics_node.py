@@ -295,23 +295,23 @@ class DynamicsNode(Node):
         # The largest message (about 7 kB): sent only to a listener.
         if outputs.reduced_dynamics is not None and self._pub_reduced.get_subscription_count():
             self._pub_reduced.publish(outputs.reduced_dynamics)
-        if served.tick is not None:
-            self._last_served = served
+        self._last_served = served
         self.health.published()
 
     def _publish_markers(self):
-        """``~/markers`` of the latest tick that carries its Tick (one asked for at each call
-        while RViz listens), at the base pose it was computed with."""
-        if self.session is None or not self._pub_markers.get_subscription_count():
-            return
-        self.session.want_tick()
+        """``~/markers`` of the latest tick at the base pose it was computed with, built only
+        for a listener (RViz) from its Tick, made now (``DynamicsCore.last_tick``); none while
+        the core's last step is a refused state or the core was reset since."""
         served = self._last_served
-        if served is None:
+        if served is None or not self._pub_markers.get_subscription_count():
+            return
+        tick = self.core.last_tick()
+        if tick is None:
             return
         q_base = served.q_base
         points = self._self_motion_points.motion(np.concatenate((q_base, served.q_arm)),
-                                                 served.tick.k_basis)
-        self._pub_markers.publish(build_markers(served.tick, q_base[0:3], q_base[3:7],
+                                                 tick.k_basis)
+        self._pub_markers.publish(build_markers(tick, q_base[0:3], q_base[3:7],
                                                 served.world_frame,
                                                 stamp_from_ns(served.stamp_ns), points))
 

@@ -57,8 +57,8 @@ class Served:
     """A tick to publish: the outputs of ``tick`` (or ``outputs``), stamped ``stamp_ns``."""
 
     tick: Tick | None
-    """The core's Tick; with ``cdr_outputs`` (see :class:`Session`), only when
-    :meth:`Session.want_tick` asked for it, else None."""
+    """The core's Tick; None with ``cdr_outputs`` (see :class:`Session`), where
+    :meth:`~ffm_dynamics.core.DynamicsCore.last_tick` makes it from the last tick."""
     stamp_ns: int
     """The joint state's ``header.stamp`` [ns]."""
     world_frame: str
@@ -117,9 +117,8 @@ class Session:
     ``health`` carries the counters on from an earlier session (a node whose model was
     rebuilt); by default they start afresh at ``start_ns``.
     ``cdr_outputs``: step with :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`, so that a
-    :class:`Served` carries the outputs as CDR bytes (``outputs``) and no ``tick`` unless
-    :meth:`want_tick` asked for one (the node's path); the rules, counters and outcomes are
-    the same either way.
+    :class:`Served` carries the outputs as CDR bytes (``outputs``) and no ``tick`` (the node's
+    path); the rules, counters and outcomes are the same either way.
     """
 
     def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
@@ -141,12 +140,6 @@ class Session:
         self._pending = None
         """``(JointStateInput, Pending)`` of the joint state held, or None."""
         self._step_cdr = core.step_cdr if cdr_outputs else None
-        self._tick_wanted = False
-
-    def want_tick(self):
-        """With ``cdr_outputs``: the next :class:`Served` carries its ``tick`` too (the node's
-        markers ask for one at their rate)."""
-        self._tick_wanted = True
 
     @property
     def pending(self) -> Pending | None:
@@ -257,8 +250,8 @@ class Session:
             else:
                 q, v = self.pairing.state(joints)
                 outputs = self._step_cdr(q, v, joints.stamp_ns, self.world_frame,
-                                         reduced_dynamics=due, tick=self._tick_wanted)
-                tick = outputs.tick
+                                         reduced_dynamics=due)
+                tick = None
         except InputError as exc:
             if exc.reason != 'no_base_state':
                 return self._reject(exc.reason, str(exc))
@@ -272,8 +265,6 @@ class Session:
         exact = self.pairing.tick_base_stamp_ns == joints.stamp_ns
         self.health.paired('exact' if exact else 'late' if late else 'other')
         self._decimation_count = 0 if due else self._decimation_count + 1
-        if tick is not None:
-            self._tick_wanted = False
         q_base, v_base = self.pairing.tick_base
         return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base,
                       self.pairing.tick_positions, outputs)
