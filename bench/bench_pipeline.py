@@ -6,7 +6,7 @@ The node's own path, as ``config/ffm_dynamics.yaml`` builds it (panda on a 100 k
 state and a joint state per tick, as the simulator sends them at 1 kHz, each as the CDR bytes
 a raw subscription takes, decoded (:mod:`ffm_dynamics.runtime.cdr`), paired, validated, stepped
 and written as CDR bytes by the compiled tick (:class:`~ffm_dynamics.runtime.session.Session`
-with ``cdr_outputs``, :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`). Beside it, in the same
+with ``compiled``, :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`). Beside it, in the same
 loop on the same inputs: the library's path (the ``Tick`` of ``DynamicsCore.step``, written by
 :class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, as ``ffm-analyze`` runs), and the compiled
 floor (``CompiledTick.unavoidable``: the Pinocchio calls and the two SVDs of a tick, as
@@ -125,7 +125,7 @@ def measure(robot, params, cores, pairs, rounds):
         for core, cdr in ((node_core, True), (library_core, False)):
             core.reset()
             sessions.append(Session(core, robot.joint_names, world_frame=params.world_frame,
-                                    stale_timeout=params.stale_timeout, cdr_outputs=cdr))
+                                    stale_timeout=params.stale_timeout, compiled=cdr))
         node, library = sessions
         for (base_raw, joint_raw), (q, v) in zip(pairs, states):
             t0 = clock()
@@ -184,7 +184,7 @@ def main(argv=None):
           f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
     print(f'{"":<52}{"median [us]":>12}')
     rows = (('decode (base + joint state CDR)', med['decode']),
-            ('node: pair + step + write (Session, cdr_outputs)', med['node']),
+            ('node: pair + step + write (Session, compiled)', med['node']),
             ('  of which DynamicsCore.step_cdr', med['step_cdr']),
             ('total, the node\'s path', total['node']),
             ('library: pair + step (Session, Tick)', med['pair_step']),

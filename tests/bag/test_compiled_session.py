@@ -1,8 +1,8 @@
 # SPDX-License-Identifier: Apache-2.0
-"""The node's session (``cdr_outputs``: the compiled tick writes the three outputs) and
-``ffm-analyze``'s (the ``Tick``, written by ``OutputWriter``) serve the fixture bag's inputs, and
-fuzzed copies of them, identically: the same bytes for every served tick, the same reason for
-every refusal, the same counters at the end.
+"""The node's session (``compiled``: the inputs read and the three outputs written by the
+compiled module) and ``ffm-analyze``'s (the Python readers, the ``Tick``, ``OutputWriter``)
+serve the fixture bag's inputs, and fuzzed copies of them, identically: the same bytes for every
+served tick, the same reason for every refusal, the same counters at the end.
 
 Fuzzing, on a seeded share of the messages: truncated buffers, random bytes flipped, a NaN
 written over a random float64 slot, and, through rclpy's messages, a joint renamed or dropped,
@@ -96,7 +96,7 @@ def _serve(inputs, compiled: bool):
     and the session's counters."""
     robot, params, core = load_dynamics(CONFIG)
     session = Session(core, robot.joint_names, world_frame=params.world_frame,
-                      stale_timeout=params.stale_timeout, decimation=2, cdr_outputs=compiled)
+                      stale_timeout=params.stale_timeout, decimation=2, compiled=compiled)
     writer = OutputWriter(robot.joint_names, robot.base_frame)
     outcomes = []
     for topic, raw in inputs:

@@ -30,6 +30,7 @@
 #include <pinocchio/algorithm/frames.hpp>
 #include <pinocchio/algorithm/rnea.hpp>
 
+#include "cdr_reader.hpp"
 #include "cdr_writer.hpp"
 #include "pinocchio_compat.hpp"
 
@@ -1207,6 +1208,12 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
   import_numpy();
   bp::scope().attr("INVERSE_FLOOR") = kInverseFloor;
   bp::scope().attr("LU_FLOOR") = kLuFloor;
+  bp::def("joint_state_from_cdr", &ffm_cdr::joint_state_from_cdr, bp::args("raw"),
+          "A sensor_msgs/JointState's CDR bytes as (stamp_ns, names, position, velocity); "
+          "ValueError if they do not decode (as ffm_dynamics.runtime.cdr).");
+  bp::def("base_state_from_cdr", &ffm_cdr::base_state_from_cdr, bp::args("raw"),
+          "A nav_msgs/Odometry's CDR bytes as (stamp_ns, frame_id, position, quaternion, "
+          "twist); ValueError if they do not decode (as ffm_dynamics.runtime.cdr).");
   bp::class_<CompiledTick, boost::noncopyable>(
     "CompiledTick",
     "The tick of DynamicsCore for one pinocchio.Model (copied), its EE frame indices (an int "

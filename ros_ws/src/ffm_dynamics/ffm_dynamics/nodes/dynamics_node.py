@@ -174,7 +174,7 @@ class DynamicsNode(Node):
             stale_timeout=self.params.stale_timeout,
             decimation=self.params.reduced_dynamics_decimation,
             tick_mode=self.params.tick_mode, health=self.health, pair_wait=self._pair_wait,
-            cdr_outputs=True)
+            compiled=True)
         self.health.waiting_for = 'base_state'
         self._last_served = None
         self._self_motion_points = SelfMotionPoints(robot)

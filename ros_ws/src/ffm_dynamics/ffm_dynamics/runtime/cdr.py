@@ -3,7 +3,10 @@
 
 Building the Python message objects costs more than the rest of the input path at 1 kHz, so
 the two input types are decoded here into :mod:`ffm_dynamics.runtime.inputs` types, with
-``struct`` and NumPy only (no ROS module).
+``struct`` and NumPy only (no ROS module). These readers are the specification of the compiled
+ones (``compiled_*``, in the extension module ``ffm_dynamics_core_cpp``, the node's path):
+the same input from the same bytes, or the same refusal (``tests/runtime/test_compiled_cdr.py``
+compares them on fuzzed bytes).
 
 CDR (OMG XCDR version 1, what the ROS 2 middlewares put on the wire and rosbag2 stores):
 a 4-byte encapsulation header, then the fields in order, each aligned to its own size
@@ -17,9 +20,13 @@ import struct
 
 import numpy as np
 
+from ffm_dynamics_core_cpp import base_state_from_cdr as _compiled_base_state
+from ffm_dynamics_core_cpp import joint_state_from_cdr as _compiled_joint_state
+
 from .inputs import BaseStateInput, InputError, JointStateInput
 
-__all__ = ['base_state_from_cdr', 'joint_state_from_cdr', 'stamp_ns_from_cdr']
+__all__ = ['base_state_from_cdr', 'compiled_base_state_from_cdr',
+           'compiled_joint_state_from_cdr', 'joint_state_from_cdr', 'stamp_ns_from_cdr']
 
 # The readers of each byte order, by encapsulation id: (uint32, stamp (int32, uint32), float64).
 _FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 'iI'),
@@ -114,3 +121,21 @@ def base_state_from_cdr(raw: bytes) -> BaseStateInput:
     except (ValueError, struct.error, UnicodeDecodeError) as exc:
         raise _malformed('base_state', raw, exc) from None
     return BaseStateInput(stamp_ns, frame_id, values[0:3], values[3:7], values[43:49])
+
+
+def compiled_joint_state_from_cdr(raw: bytes) -> JointStateInput:
+    """:func:`joint_state_from_cdr` in the compiled module: the same input, or the same
+    refusal, from the same bytes."""
+    try:
+        return JointStateInput(*_compiled_joint_state(raw))
+    except ValueError as exc:  # UnicodeDecodeError too
+        raise _malformed('joint_state', raw, exc) from None
+
+
+def compiled_base_state_from_cdr(raw: bytes) -> BaseStateInput:
+    """:func:`base_state_from_cdr` in the compiled module: the same input, or the same
+    refusal, from the same bytes."""
+    try:
+        return BaseStateInput(*_compiled_base_state(raw))
+    except ValueError as exc:
+        raise _malformed('base_state', raw, exc) from None

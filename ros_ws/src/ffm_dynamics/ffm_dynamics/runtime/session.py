@@ -5,8 +5,8 @@ Transport-free (no ROS module): the node (:mod:`ffm_dynamics.nodes.dynamics_node
 CDR bytes its raw subscriptions take, the offline analyser (:mod:`ffm_dynamics.bag.analysis`)
 those of a bag's messages, either may hand it decoded :mod:`ffm_dynamics.runtime.inputs`
 instead. For each input it returns what to do: :class:`Served` (a core ``Tick`` to write the
-outputs from, or, with ``cdr_outputs``, the outputs as CDR bytes written by the compiled
-tick), :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state before the
+outputs from, or, with ``compiled``, the outputs as CDR bytes written by the compiled
+module), :class:`Rejected` (a counted, typed refusal), :class:`Waiting` (a joint state before the
 first valid base state: nothing is wrong, nothing to publish), :class:`Pending` (a joint state
 held for the base state of its stamp, see below) or None (nothing to report).
 It owns the rule of :mod:`ffm_dynamics.runtime.pairing`, the rejection counters and rates of
@@ -38,7 +38,12 @@ import numpy as np
 from ffm_dynamics.core import InvalidStateError, Tick
 from ffm_dynamics.core.tick import TickCdr
 
-from .cdr import base_state_from_cdr, joint_state_from_cdr
+from .cdr import (
+    base_state_from_cdr,
+    compiled_base_state_from_cdr,
+    compiled_joint_state_from_cdr,
+    joint_state_from_cdr,
+)
 from .health import Health
 from .inputs import BaseStateInput, InputError, JointStateInput
 from .pairing import InputPairing
@@ -57,7 +62,7 @@ class Served:
     """A tick to publish: the outputs of ``tick`` (or ``outputs``), stamped ``stamp_ns``."""
 
     tick: Tick | None
-    """The core's Tick; None with ``cdr_outputs`` (see :class:`Session`), where
+    """The core's Tick; None with ``compiled`` (see :class:`Session`), where
     :meth:`~ffm_dynamics.core.DynamicsCore.last_tick` makes it from the last tick."""
     stamp_ns: int
     """The joint state's ``header.stamp`` [ns]."""
@@ -72,7 +77,7 @@ class Served:
     q_arm: np.ndarray
     """(n,) the arm joint positions the tick used [rad or m], in the robot's joint order."""
     outputs: TickCdr | None = None
-    """With ``cdr_outputs``: the three outputs as CDR bytes written by the compiled tick
+    """With ``compiled``: the three outputs as CDR bytes written by the compiled tick
     (``reduced_dynamics`` only when due), else None."""
 
 
@@ -116,15 +121,17 @@ class Session:
     ``reduced_dynamics``.
     ``health`` carries the counters on from an earlier session (a node whose model was
     rebuilt); by default they start afresh at ``start_ns``.
-    ``cdr_outputs``: step with :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`, so that a
-    :class:`Served` carries the outputs as CDR bytes (``outputs``) and no ``tick`` (the node's
-    path); the rules, counters and outcomes are the same either way.
+    ``compiled``: the node's path, the heavy parts in the compiled module: inputs read by the
+    compiled readers of :mod:`ffm_dynamics.runtime.cdr`, each tick stepped by
+    :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`, so that a :class:`Served` carries the
+    outputs as CDR bytes (``outputs``) and no ``tick``; the rules, counters and outcomes are
+    the same either way (``tests/bag/test_compiled_session.py``).
     """
 
     def __init__(self, core, joint_names, *, world_frame: str, stale_timeout: float,
                  decimation: int = 1, tick_mode: str = 'joint_state', start_ns: int = 0,
                  health: Health | None = None, pair_wait: float = 0.0,
-                 cdr_outputs: bool = False):
+                 compiled: bool = False):
         if tick_mode not in TICK_MODES:
             raise ValueError(f'tick_mode {tick_mode!r} is not one of {TICK_MODES}')
         self.pairing = InputPairing(core, joint_names, stale_timeout)
@@ -139,7 +146,10 @@ class Session:
         self._pair_wait_ns = round(pair_wait * 1e9)
         self._pending = None
         """``(JointStateInput, Pending)`` of the joint state held, or None."""
-        self._step_cdr = core.step_cdr if cdr_outputs else None
+        self._step_cdr = core.step_cdr if compiled else None
+        self._joint_state_from_cdr, self._base_state_from_cdr = (
+            (compiled_joint_state_from_cdr, compiled_base_state_from_cdr) if compiled else
+            (joint_state_from_cdr, base_state_from_cdr))
 
     @property
     def pending(self) -> Pending | None:
@@ -159,7 +169,7 @@ class Session:
         """
         self.health.received('base_state')
         try:
-            base = message if isinstance(message, BaseStateInput) else base_state_from_cdr(
+            base = message if isinstance(message, BaseStateInput) else self._base_state_from_cdr(
                 message)
             notice = self.pairing.accept_base(base)
         except InputError as exc:
@@ -201,8 +211,8 @@ class Session:
             raise RuntimeError('a joint state is pending: give base states or settle() it')
         self.health.received('joint_states')
         try:
-            joints = message if isinstance(message, JointStateInput) else joint_state_from_cdr(
-                message)
+            joints = (message if isinstance(message, JointStateInput) else
+                      self._joint_state_from_cdr(message))
         except InputError as exc:
             return self._reject(exc.reason, str(exc))
         if self.tick_mode == 'timer':
