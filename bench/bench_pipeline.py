@@ -4,15 +4,16 @@ the three serialized outputs out, with no DDS, against the compiled floor of the
 
 The node's own path, as ``config/ffm_dynamics.yaml`` builds it (panda on a 100 kg bus): a base
 state and a joint state per tick, as the simulator sends them at 1 kHz, each as the CDR bytes
-a raw subscription takes, decoded (:mod:`ffm_dynamics.runtime.cdr`), paired, validated, stepped
-and written as CDR bytes by the compiled tick (:class:`~ffm_dynamics.runtime.session.Session`
-with ``compiled``, :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`). Beside it, in the same
-loop on the same inputs: the library's path (the ``Tick`` of ``DynamicsCore.step``, written by
-:class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, as ``ffm-analyze`` runs), and the compiled
-floor (``CompiledTick.unavoidable``: the Pinocchio calls and the two SVDs of a tick, as
-``bench_core.py`` measures it) at each input's state. Prints the medians of each part and the
-ratio of the node's path to the floor; writes bench/results/pipeline.json; exits 1 when that
-ratio is above :data:`TARGET_RATIO`.
+a raw subscription takes, read by the compiled readers (:mod:`ffm_dynamics.runtime.cdr`),
+paired, validated, stepped and written as CDR bytes by the compiled tick
+(:class:`~ffm_dynamics.runtime.session.Session` with ``compiled``,
+:meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`). Beside it, in the same loop on the same
+inputs: the library's path (the Python readers, the ``Tick`` of ``DynamicsCore.step``, written
+by :class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, as ``ffm-analyze`` runs), and the
+compiled floor (``CompiledTick.unavoidable``: the Pinocchio calls and the two SVDs of a tick,
+as ``bench_core.py`` measures it) at each input's state. Prints the medians of each part and
+the ratio of the node's path to the floor; writes bench/results/pipeline.json; exits 1 when
+that ratio is above :data:`TARGET_RATIO`.
 """
 
 import argparse
@@ -29,7 +30,12 @@ from ffm_dynamics.bag.params_file import load_dynamics
 from ffm_dynamics.core import Tier
 from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
-from ffm_dynamics.runtime.cdr import base_state_from_cdr, joint_state_from_cdr
+from ffm_dynamics.runtime.cdr import (
+    base_state_from_cdr,
+    compiled_base_state_from_cdr,
+    compiled_joint_state_from_cdr,
+    joint_state_from_cdr,
+)
 from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics.runtime.session import Served, Session
 from ffm_dynamics_core_cpp import CompiledTick
@@ -105,14 +111,17 @@ def floor_states(robot, pairs):
     return states
 
 
-PARTS = ('decode', 'node', 'step_cdr', 'pair_step', 'step', 'write', 'floor')
+PARTS = ('node', 'decode_compiled', 'step_cdr', 'decode', 'pair_step', 'step', 'write',
+         'floor')
 
 
 def measure(robot, params, cores, pairs, rounds):
     """Per-joint-state timings [us] of each part of :data:`PARTS`, over ``rounds`` passes
-    over ``pairs``: the node's path (``decode``, then ``node``: pair + step + write, of which
-    ``step_cdr``), the library's (``pair_step``, of which ``step``, then ``write``) and the
-    compiled ``floor``, interleaved input by input."""
+    over ``pairs``: the node's path (``node``: the two inputs' bytes to a session, three
+    outputs' bytes out; of it, ``step_cdr`` and, timed apart on the same bytes, the compiled
+    readers' ``decode_compiled``), the library's (``decode`` by the Python readers, then
+    ``pair_step``, of which ``step``, then ``write``) and the compiled ``floor``, interleaved
+    input by input."""
     node_core, library_core = (TimedCore(core) for core in cores)
     writer = OutputWriter(robot.joint_names, robot.base_frame)
     floor = CompiledTick(robot.model, tuple(robot.ee_frame_ids), tuple(Tier))
@@ -129,14 +138,16 @@ def measure(robot, params, cores, pairs, rounds):
         node, library = sessions
         for (base_raw, joint_raw), (q, v) in zip(pairs, states):
             t0 = clock()
-            base = base_state_from_cdr(base_raw)
-            joints = joint_state_from_cdr(joint_raw)
+            node.base_state(base_raw)
+            served = node.joint_state(joint_raw)
             t1 = clock()
-            node.base_state(base)
-            served = node.joint_state(joints)
-            t2 = clock()
             assert isinstance(served, Served) and served.outputs.reduced_dynamics, served
             step_cdr_ns = node_core.step_ns
+            compiled_base_state_from_cdr(base_raw)
+            compiled_joint_state_from_cdr(joint_raw)
+            t2 = clock()
+            base = base_state_from_cdr(base_raw)
+            joints = joint_state_from_cdr(joint_raw)
             t3 = clock()
             library.base_state(base)
             served = library.joint_state(joints)
@@ -150,7 +161,8 @@ def measure(robot, params, cores, pairs, rounds):
             t5 = clock()
             floor.unavoidable(q, v)
             t6 = clock()
-            for part, ns in (('decode', t1 - t0), ('node', t2 - t1), ('step_cdr', step_cdr_ns),
+            for part, ns in (('node', t1 - t0), ('decode_compiled', t2 - t1),
+                             ('step_cdr', step_cdr_ns), ('decode', t3 - t2),
                              ('pair_step', t4 - t3), ('step', library_core.step_ns),
                              ('write', t5 - t4), ('floor', t6 - t5)):
                 timings[part].append(ns * 1e-3)
@@ -173,7 +185,7 @@ def main(argv=None):
     timings = measure(robot, params, (node_core, library_core), pairs, args.rounds)
     at_end = machine()
     med = {part: float(np.median(values)) for part, values in timings.items()}
-    total = {'node': float(np.median(np.add(timings['decode'], timings['node']))),
+    total = {'node': med['node'],
              'library': float(np.median(np.sum([timings[p] for p in
                                                  ('decode', 'pair_step', 'write')], axis=0)))}
     ratio = total['node'] / med['floor']
@@ -183,10 +195,10 @@ def main(argv=None):
     print(f'machine: {at_start["cpu"]}, {at_start["cores"]} cores, 1-minute load '
           f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
     print(f'{"":<52}{"median [us]":>12}')
-    rows = (('decode (base + joint state CDR)', med['decode']),
-            ('node: pair + step + write (Session, compiled)', med['node']),
+    rows = (('node: bytes in, 3 outputs out (Session, compiled)', med['node']),
+            ('  of which decode (compiled readers, apart)', med['decode_compiled']),
             ('  of which DynamicsCore.step_cdr', med['step_cdr']),
-            ('total, the node\'s path', total['node']),
+            ('library: decode (Python readers)', med['decode']),
             ('library: pair + step (Session, Tick)', med['pair_step']),
             ('  of which DynamicsCore.step', med['step']),
             ('library: write (OutputWriter, 3 outputs)', med['write']),
@@ -198,8 +210,9 @@ def main(argv=None):
     met = ratio <= TARGET_RATIO
     print(f'target: the node\'s path at most {TARGET_RATIO:g}x the compiled floor: '
           + ('met' if met else f'NOT met ({ratio:.2f}x; of the path: decode '
-             f'{med["decode"] / total["node"]:.0%}, step_cdr {med["step_cdr"] / total["node"]:.0%}'
-             f', the session\'s own share {(med["node"] - med["step_cdr"]) / total["node"]:.0%})'))
+             f'{med["decode_compiled"] / total["node"]:.0%}, step_cdr '
+             f'{med["step_cdr"] / total["node"]:.0%}, the session\'s own share '
+             f'{(med["node"] - med["step_cdr"] - med["decode_compiled"]) / total["node"]:.0%})'))
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps({
         'robot': robot.source, 'calls': calls, 'median_us': med, 'total_us': total,

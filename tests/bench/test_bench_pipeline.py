@@ -12,7 +12,8 @@ import sys
 from pathlib import Path
 
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_pipeline.py"
-PARTS = ("decode", "node", "step_cdr", "pair_step", "step", "write", "floor")
+PARTS = ("node", "decode_compiled", "step_cdr", "decode", "pair_step", "step", "write",
+         "floor")
 
 
 def test_pipeline_bench_reports_its_parts_and_its_verdict(tmp_path):
@@ -27,7 +28,7 @@ def test_pipeline_bench_reports_its_parts_and_its_verdict(tmp_path):
     assert figures["calls"] == 400
     med = figures["median_us"]
     assert all(med[part] > 0.0 for part in PARTS), med
-    assert figures["total_us"]["node"] > med["node"] > med["step_cdr"]
+    assert figures["total_us"]["node"] == med["node"] > med["step_cdr"] > 0.0
     assert figures["total_us"]["library"] > med["pair_step"] > med["step"]
     assert figures["ratio_to_floor"] == figures["total_us"]["node"] / med["floor"]
     assert figures["machine"]["cores"] >= 1
