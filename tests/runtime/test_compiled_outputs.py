@@ -117,3 +117,6 @@ def test_step_cdr_refuses_a_state_as_step_does_and_then_has_no_last_tick(core):
     core.step_cdr(q, v, 0, 'world')
     core.step(q, v)
     assert core.last_tick() is None
+    core.step_cdr(q, v, 0, 'world')
+    core.set_thresholds(sigma_c2=0.05)
+    assert core.last_tick() is None

@@ -70,6 +70,7 @@ class DynamicsCore:
         self._th = self._th.replaced(sigma_c2=sigma_c2, sigma_c3=sigma_c3, lambda_j=lambda_j,
                                      hysteresis=hysteresis)
         self._apply_thresholds()
+        self._last_cdr = False  # the last tick's Tick would carry the new thresholds
 
     def reset(self) -> None:
         """Forget the history: the next tick behaves as the first."""
@@ -112,7 +113,8 @@ class DynamicsCore:
     def last_tick(self) -> Tick | None:
         """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have
         returned it); None unless the core's last call was a :meth:`step_cdr` that succeeded
-        (after a :meth:`reset`, a :meth:`step` or a refused state: None)."""
+        (after a :meth:`reset`, :meth:`set_thresholds`, a :meth:`step` or a refused state:
+        None)."""
         if not self._last_cdr:
             return None
         return tick_from_fields(self._tick.last_tick_fields())
