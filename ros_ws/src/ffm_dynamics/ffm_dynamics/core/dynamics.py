@@ -114,7 +114,9 @@ class DynamicsCore:
         """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have
         returned it); None unless the core's last call was a :meth:`step_cdr` that succeeded
         (after a :meth:`reset`, :meth:`set_thresholds`, a :meth:`step` or a refused state:
-        None)."""
+        None). A frozen one's ``j_oplus_inv``, ``n_basis``, ``k_basis`` and ``z_basis`` are the
+        read-only arrays of the tick it froze, made from the compiled tick's copy when that
+        tick's Tick was never made (then shared by the later frozen Ticks)."""
         if not self._last_cdr:
             return None
         return tick_from_fields(self._tick.last_tick_fields())
