@@ -16,7 +16,7 @@ from ffm_dynamics_core_cpp import CompiledTick
 from .reference import INVERSE_FLOOR, LU_FLOOR
 from .robot import check_counts
 from .state import validate_state
-from .tick import Tick, tick_from_fields
+from .tick import Tick, TickCdr, tick_from_fields
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier
 
 __all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
@@ -50,6 +50,9 @@ class DynamicsCore:
         self._tick = CompiledTick(robot.model, tuple(robot.ee_frame_ids),
                                   (Tier.EXACT, Tier.DAMPED, Tier.FROZEN))
         self._compiled_step = self._tick.step
+        self._tick.set_output_names(robot.base_frame, tuple(robot.joint_names))
+        self._compiled_step_cdr = self._tick.step_cdr
+        self._last_cdr = False
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -67,9 +70,11 @@ class DynamicsCore:
         self._th = self._th.replaced(sigma_c2=sigma_c2, sigma_c3=sigma_c3, lambda_j=lambda_j,
                                      hysteresis=hysteresis)
         self._apply_thresholds()
+        self._last_cdr = False  # the last tick's Tick would carry the new thresholds
 
     def reset(self) -> None:
         """Forget the history: the next tick behaves as the first."""
+        self._last_cdr = False
         self._tick.reset()
 
     def step(self, q: ArrayLike, v: ArrayLike) -> Tick:
@@ -79,7 +84,39 @@ class DynamicsCore:
         ``(cos, sin)`` here). Raises :class:`~ffm_dynamics.core.errors.InvalidStateError` for
         unusable input.
         """
+        self._last_cdr = False
         q, v = validate_state(q, v, self._nq, self._nv)
         if self._to_pinocchio is not None:
             q = self._to_pinocchio(q)
         return tick_from_fields(self._compiled_step(q, v))
+
+    def step_cdr(self, q: ArrayLike, v: ArrayLike, stamp_ns: int, world_frame: str, *,
+                 reduced_dynamics: bool = True) -> TickCdr:
+        """One tick as :meth:`step`, its outputs written as CDR bytes by the compiled tick.
+
+        The bytes are those :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` writes from the
+        :class:`Tick` of :meth:`step` (``tests/runtime/test_compiled_outputs.py`` compares
+        them): ``Conditioning`` and ``SelfMotion`` with the robot's base frame and arm joint
+        names, ``ReducedDynamics`` (when ``reduced_dynamics``) in ``world_frame``, with
+        ``base_orientation`` ``q[3:7]`` and ``w_b`` ``v[3:6]``; all stamped ``stamp_ns`` [ns].
+        No Tick is made (:meth:`last_tick` makes it). Raises as :meth:`step`.
+        """
+        self._last_cdr = False
+        q, v = validate_state(q, v, self._nq, self._nv)
+        if self._to_pinocchio is not None:
+            q = self._to_pinocchio(q)
+        outputs = TickCdr(*self._compiled_step_cdr(q, v, stamp_ns, world_frame,
+                                                   reduced_dynamics))
+        self._last_cdr = True
+        return outputs
+
+    def last_tick(self) -> Tick | None:
+        """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have
+        returned it); None unless the core's last call was a :meth:`step_cdr` that succeeded
+        (after a :meth:`reset`, :meth:`set_thresholds`, a :meth:`step` or a refused state:
+        None). A frozen one's ``j_oplus_inv``, ``n_basis``, ``k_basis`` and ``z_basis`` are the
+        read-only arrays of the tick it froze, made from the compiled tick's copy when that
+        tick's Tick was never made (then shared by the later frozen Ticks)."""
+        if not self._last_cdr:
+            return None
+        return tick_from_fields(self._tick.last_tick_fields())
