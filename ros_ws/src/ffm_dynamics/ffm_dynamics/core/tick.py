@@ -2,7 +2,6 @@
 """The result of one tick of :class:`~ffm_dynamics.core.dynamics.DynamicsCore`."""
 
 from dataclasses import dataclass
-from typing import NamedTuple
 
 import numpy as np
 
@@ -186,15 +185,15 @@ def tick_from_fields(fields):
     return tick
 
 
-class TickCdr(NamedTuple):
+@dataclass(frozen=True, slots=True)
+class TickCdr:
     """One tick of :meth:`~ffm_dynamics.core.dynamics.DynamicsCore.step_cdr`: the node's three
     outputs as the CDR bytes a publisher sends (XCDR1 in the host's byte order, the bytes of
     :class:`ffm_dynamics.runtime.cdr_out.OutputWriter` for the same tick), and the tier and
     sigma_G the node's health keeps. The :class:`Tick` is made only when asked for
     (:meth:`~ffm_dynamics.core.dynamics.DynamicsCore.last_tick`).
 
-    An immutable tuple rather than a frozen dataclass: it is made on every tick of the node,
-    and a tuple's construction is the cheapest of the typed records.
+    Slotted: it is made on every tick of the node, and slots make it the cheaper to build.
     """
 
     conditioning: bytes
