@@ -34,7 +34,7 @@ python_stack=(
 # The tests that import no rclpy and no message package (the others need the ROS workspace).
 ros_free_tests=(
   tests/core tests/control tests/sim tests/runtime/test_health.py tests/runtime/test_pairing.py
-  tests/runtime/test_pair_wait.py
+  tests/runtime/test_pair_wait.py tests/runtime/test_compiled_outputs.py
 )
 
 fail() {
