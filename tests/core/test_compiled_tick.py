@@ -27,7 +27,10 @@ from core_cases import ALL_CASES, NO_FREEZE, robot, states
 
 import ffm_dynamics_core_cpp
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tick, Tier
+from ffm_dynamics.core.errors import InvalidStateError
 from ffm_dynamics.core.reference import INVERSE_FLOOR, LU_FLOOR, ReferenceCore
+from ffm_dynamics.core.state import _UNIT_NORM2_SLACK, MAX_ABS_VALUE, validate_state
+from ffm_dynamics.core.tick import tick_from_fields
 from helpers import lapack_failure
 
 ROUND_OFF = 1e-12
@@ -138,6 +141,43 @@ def test_compiled_tick_gives_every_field_of_tick_and_no_other():
 def test_compiled_tick_uses_the_reference_floors():
     assert ffm_dynamics_core_cpp.INVERSE_FLOOR == INVERSE_FLOOR
     assert ffm_dynamics_core_cpp.LU_FLOOR == LU_FLOOR
+
+
+def test_compiled_tick_uses_the_limits_of_validate_state():
+    assert ffm_dynamics_core_cpp.MAX_SQUARED == MAX_ABS_VALUE * MAX_ABS_VALUE
+    assert ffm_dynamics_core_cpp.UNIT_NORM2_SLACK == _UNIT_NORM2_SLACK
+
+
+def test_step_if_valid_ticks_only_for_states_validate_state_returns_unchanged():
+    """The compiled check that lets DynamicsCore.step skip validate_state: it ticks only when
+    validate_state would return the very arrays it was given (else None), and then as step."""
+    desc = robot('panda', 'bus')
+    nq, nv = desc.model.nq, desc.model.nv
+    q, v = states('panda', 'bus')[0]
+    off = q.copy()
+    off[3:7] *= 1.0 + 1e-9  # validate_state normalises it
+    candidates = [(q, v), (off, v), (q.tolist(), v), (q.astype(np.float32), v),
+                  (q, v.astype('>f8')), (np.repeat(q, 2)[::2], v), (q, v * 1e99),
+                  (q, v * 1e101), (np.where(np.arange(nq) == 8, np.nan, q), v), (q[:-1], v)]
+    answered = 0
+    for q_in, v_in in candidates:
+        compiled = ffm_dynamics_core_cpp.CompiledTick(desc.model, desc.ee_frame_id, tuple(Tier))
+        compiled.set_thresholds(0.04, 0.0, 0.02, 0.0)
+        fields = compiled.step_if_valid(q_in, v_in)
+        try:
+            q_out, v_out = validate_state(q_in, v_in, nq, nv)
+            unchanged = q_out is q_in and v_out is v_in
+        except InvalidStateError:
+            unchanged = False
+        if fields is None:
+            continue
+        answered += 1
+        assert unchanged
+        plain = ffm_dynamics_core_cpp.CompiledTick(desc.model, desc.ee_frame_id, tuple(Tier))
+        plain.set_thresholds(0.04, 0.0, 0.02, 0.0)
+        _assert_ticks_match(tick_from_fields(fields), tick_from_fields(plain.step(q_out, v_out)),
+                            v_out)
+    assert answered == 2  # the state itself, and with v at 1e99
 
 
 

@@ -51,19 +51,27 @@ namespace {
 constexpr double kInverseFloor = 1e-9;
 constexpr double kLuFloor = 1e-7;
 constexpr int kExact = 0, kDamped = 1, kFrozen = 2;
+// Must equal MAX_ABS_VALUE * MAX_ABS_VALUE and _UNIT_NORM2_SLACK of ffm_dynamics/core/state.py (a test
+// checks it): the limits of validate_state that step_if_valid's check stays within.
+constexpr double kMaxSquared = 1e100 * 1e100;
+constexpr double kUnitNorm2Slack = 4.0 * std::numeric_limits<double>::epsilon();
 
-// A new C-ordered float64 NumPy array holding m.
+// A new C-ordered float64 NumPy array holding m. A symmetric m is copied as it is stored:
+// its column-major storage is the row-major storage of m^T = m.
 template <typename Derived>
-PyObject * matrix_to_numpy(const Eigen::MatrixBase<Derived> & m)
+PyObject * matrix_to_numpy(const Eigen::MatrixBase<Derived> & m, bool symmetric = false)
 {
   npy_intp dims[2] = {static_cast<npy_intp>(m.rows()), static_cast<npy_intp>(m.cols())};
   PyObject * arr = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
   if (arr == nullptr) {
     bp::throw_error_already_set();
   }
-  Eigen::Map<RowMajor>(
-    static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr))), m.rows(),
-    m.cols()) = m;
+  double * out = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
+  if (symmetric) {
+    Eigen::Map<MatrixXd>(out, m.rows(), m.cols()) = m;
+  } else {
+    Eigen::Map<RowMajor>(out, m.rows(), m.cols()) = m;
+  }
   return arr;
 }
 
@@ -80,9 +88,43 @@ PyObject * vector_to_numpy(const Eigen::MatrixBase<Derived> & x)
   return arr;
 }
 
+// A view of rows x cols of the 2-D array `base` from (row, col), which it keeps alive.
+PyObject * view_of(PyObject * base, Index row, Index col, Index rows, Index cols)
+{
+  auto * b = reinterpret_cast<PyArrayObject *>(base);
+  npy_intp dims[2] = {static_cast<npy_intp>(rows), static_cast<npy_intp>(cols)};
+  npy_intp * strides = PyArray_STRIDES(b);
+  char * data = PyArray_BYTES(b) + row * strides[0] + col * strides[1];
+  PyArray_Descr * descr = PyArray_DESCR(b);
+  Py_INCREF(descr);  // stolen by PyArray_NewFromDescr
+  PyObject * arr = PyArray_NewFromDescr(&PyArray_Type, descr, 2, dims, strides, data,
+                                        NPY_ARRAY_ALIGNED | NPY_ARRAY_WRITEABLE, nullptr);
+  if (arr == nullptr) {
+    bp::throw_error_already_set();
+  }
+  Py_INCREF(base);  // stolen by PyArray_SetBaseObject
+  if (PyArray_SetBaseObject(reinterpret_cast<PyArrayObject *>(arr), base) != 0) {
+    Py_DECREF(arr);
+    bp::throw_error_already_set();
+  }
+  return arr;
+}
+
 void make_read_only(PyObject * arr)
 {
   PyArray_CLEARFLAGS(reinterpret_cast<PyArrayObject *>(arr), NPY_ARRAY_WRITEABLE);
+}
+
+// Whether obj is a NumPy float64 vector of `size`, aligned, native and contiguous: an array
+// validate_state would return as it is.
+bool plain_vector(PyObject * obj, Index size)
+{
+  if (!PyArray_CheckExact(obj)) {
+    return false;
+  }
+  auto * arr = reinterpret_cast<PyArrayObject *>(obj);
+  return PyArray_TYPE(arr) == NPY_DOUBLE && PyArray_NDIM(arr) == 1 &&
+         PyArray_DIM(arr, 0) == size && PyArray_ISCARRAY_RO(arr) && PyArray_ISNOTSWAPPED(arr);
 }
 
 // The float64 contents of a 1-D array of `size` (the Python side validated it).
@@ -289,6 +331,7 @@ public:
     }
     for (int i = 0; i < kFieldCount; ++i) {
       keys_[i] = bp::object(bp::handle<>(PyUnicode_InternFromString(kFieldNames[i])));
+      fields_template_[keys_[i]] = bp::object();
     }
     bp::list names;
     for (const auto fid : fids_) {
@@ -356,6 +399,30 @@ public:
       ticks_in_tier_ = 1;
     }
     return fields(frozen);
+  }
+
+  // step() when validate_state(q, v) would return them unchanged, by a check inside its
+  // limits: float64 vectors of the model's sizes, |(q, v)|^2 within half of MAX_ABS_VALUE^2
+  // (where the rounding of this sum and NumPy's cannot disagree) and the quaternion's
+  // squared norm within half the slack of 1 (a disagreement there would move nothing but
+  // rounding: the reason of the slack); None otherwise, for the caller to validate.
+  bp::object step_if_valid(const bp::object & q_obj, const bp::object & v_obj)
+  {
+    if (!plain_vector(q_obj.ptr(), model_.nq) || !plain_vector(v_obj.ptr(), nv_)) {
+      return bp::object();
+    }
+    const Eigen::Map<const VectorXd> q(
+      static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(q_obj.ptr()))),
+      model_.nq);
+    const Eigen::Map<const VectorXd> v(
+      static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(v_obj.ptr()))),
+      nv_);
+    const double squared = q.squaredNorm() + v.squaredNorm();
+    const double unit = q.segment<4>(3).squaredNorm() - 1.0;
+    if (!(squared <= 0.5 * kMaxSquared) || !(std::abs(unit) <= 0.5 * kUnitNorm2Slack)) {
+      return bp::object();
+    }
+    return step(q_obj, v_obj);
   }
 
   // The part of a tick no implementation avoids, all in C++: the Pinocchio calls at (q, v)
@@ -590,18 +657,19 @@ private:
     k_dot_.bottomRows(n_).noalias() = -j_pinv_ * jdot_n;
     k_dot_.topRows(3).noalias() = -jb1_ * k_basis_;
     k_dot_.topRows(3).noalias() -= jbar_v * k_dot_.bottomRows(n_);
-    const MatrixXd mk = mass_matrix_ * k_basis_;
+    const MatrixXd mk = times_basis(mass_matrix_, k_basis_);
     MatrixXd mu = k_basis_.transpose() * mk;
     mu = 0.5 * (mu + mu.transpose()).eval();
-    // mu_dot = S + S^T, S = K^T C K + K^T M K_dot (Mdot = C + C^T; the matrix form).
-    const MatrixXd ck = coriolis_ * k_basis_;
-    const MatrixXd mk_dot = mass_matrix_ * k_dot_;
-    MatrixXd s = k_basis_.transpose() * ck;
-    s.noalias() += k_basis_.transpose() * mk_dot;
-    const MatrixXd mu_dot = s + s.transpose();
+    // mu_dot = S + S^T, S = K^T C K + K^T M K_dot (Mdot = C + C^T; the matrix form), summed
+    // as K^T Mdot K + X + X^T, X = K^T M K_dot, from the Mdot K that Z_dot needs too.
+    mdot_ = coriolis_ + coriolis_.transpose();
+    MatrixXd z_num = times_basis(mdot_, k_basis_);
+    const MatrixXd mk_dot = times_basis(mass_matrix_, k_dot_);
+    const MatrixXd x = k_basis_.transpose() * mk_dot;
+    MatrixXd mu_dot = k_basis_.transpose() * z_num;
+    mu_dot += x + x.transpose();
+    mu_dot = 0.5 * (mu_dot + mu_dot.transpose()).eval();
     // Z_dot = (Mdot K + M K_dot - Z_a mu_dot) mu_K^-1.
-    MatrixXd z_num = ck;
-    z_num.noalias() += coriolis_.transpose() * k_basis_;
     z_num += mk_dot;
     if (r_ == 1) {
       z_basis_ = mk / mu(0, 0);
@@ -609,14 +677,27 @@ private:
       z_num -= z_basis_ * mu_dot(0, 0);
       z_dot_ = z_num / mu(0, 0);
     } else {
+      // mu_K^-1 once (r x r, from its Cholesky factor), then products instead of two
+      // triangular solves with N right-hand sides each.
       llt_.compute(mu);
-      z_basis_ = llt_.solve(mk.transpose()).transpose();
+      const MatrixXd mu_inv = llt_.solve(MatrixXd::Identity(r_, r_));
+      z_basis_.resize(nv_, r_);
       z_basis_.topRows(3).setZero();
+      z_basis_.bottomRows(nv_ - 3).noalias() = mk.bottomRows(nv_ - 3) * mu_inv;
       z_num.noalias() -= z_basis_ * mu_dot;
-      z_dot_ = llt_.solve(z_num.transpose()).transpose();
+      z_dot_.noalias() = z_num * mu_inv;
     }
     gamma_ext_dot_.bottomRows(r_).rightCols(nv_ - 3) = z_dot_.bottomRows(nv_ - 3).transpose();
     gamma_ext_.bottomRows(r_) = z_basis_.transpose();
+  }
+
+  // y = x k (x N x N) for a k (N x r) whose rows 3:6 are zero, as K_hat and K_dot.
+  template <typename X, typename K>
+  MatrixXd times_basis(const X & x, const K & k) const
+  {
+    MatrixXd y = x.leftCols(3) * k.topRows(3);
+    y.noalias() += x.rightCols(n_) * k.bottomRows(n_);
+    return y;
   }
 
   // Gamma_ext^-1 block-wise near an exact singularity (see reference.structured_inverse).
@@ -689,26 +770,55 @@ private:
     if (!done) {
       structured_inverse();
     }
-    m_inv_.noalias() = mass_matrix_ * inv_;
-    m_hat_.noalias() = inv_.transpose() * m_inv_;
+    m_inv_.resize(nv_, nv_);
+    times_inverse(mass_matrix_, m_inv_);
+    // M_hat is symmetric: its lower triangle, mirrored.
+    m_hat_.resize(nv_, nv_);
+    m_hat_.triangularView<Eigen::Lower>() = inv_.transpose() * m_inv_;
+    m_hat_.triangularView<Eigen::StrictlyUpper>() = m_hat_.transpose();
     work_ = coriolis_;
     work_.noalias() -= m_inv_ * gamma_ext_dot_;
-    c_inner_.noalias() = work_ * inv_;
-    c_hat_.noalias() = inv_.transpose() * c_inner_;
-    double off = 0.0;
-    for (Index j = 0; j < nv_; ++j) {
-      for (Index i = 0; i < nv_; ++i) {
-        const int bi = i < 3 ? 0 : (i < g_ ? 1 : 2);
-        const int bj = j < 3 ? 0 : (j < g_ ? 1 : 2);
-        if (bi != bj) {
-          off = std::max(off, std::abs(m_hat_(i, j)));
-        }
-      }
+    c_inner_.resize(nv_, nv_);
+    times_inverse(work_, c_inner_);
+    c_hat_.resize(nv_, nv_);
+    inverse_transpose_times(c_inner_, c_hat_);
+    // Off the diagonal blocks (v_c | w_b and EEs | ruler), by symmetry the strictly lower ones.
+    const Index e = g_ - 3;
+    double off = m_hat_.block(3, 0, nv_ - 3, 3).cwiseAbs().maxCoeff();
+    if (r_ > 0) {
+      off = std::max(off, m_hat_.block(g_, 3, r_, e).cwiseAbs().maxCoeff());
     }
     residual_ = off / m_hat_.cwiseAbs().maxCoeff();
   }
 
-  void put(bp::dict & d, int i, PyObject * value)
+  // y = x inv_ (x and y N x N), reading only the blocks of Gamma_ext^-1 that both inverses
+  // fill: its rows 3:6 are [0 E 0] and its rows 6: are zero in columns 0:3.
+  template <typename X, typename Y>
+  void times_inverse(const X & x, Y & y) const
+  {
+    const auto x_top = x.leftCols(3), x_arm = x.rightCols(n_);
+    y.leftCols(3).noalias() = x_top.lazyProduct(inv_.topLeftCorner(3, 3));
+    y.middleCols(3, 3) = x.middleCols(3, 3);
+    y.middleCols(3, 3).noalias() += x_top.lazyProduct(inv_.block(0, 3, 3, 3));
+    y.middleCols(3, 3).noalias() += x_arm * inv_.block(6, 3, n_, 3);
+    y.rightCols(n_).noalias() = x_arm * inv_.bottomRightCorner(n_, n_);
+    y.rightCols(n_).noalias() += x_top.lazyProduct(inv_.topRightCorner(3, n_));
+  }
+
+  // y = inv_^T x, as times_inverse.
+  template <typename X, typename Y>
+  void inverse_transpose_times(const X & x, Y & y) const
+  {
+    const auto x_top = x.topRows(3), x_arm = x.bottomRows(n_);
+    y.topRows(3).noalias() = inv_.topLeftCorner(3, 3).transpose().lazyProduct(x_top);
+    y.middleRows(3, 3) = x.middleRows(3, 3);
+    y.middleRows(3, 3).noalias() += inv_.block(0, 3, 3, 3).transpose().lazyProduct(x_top);
+    y.middleRows(3, 3).noalias() += inv_.block(6, 3, n_, 3).transpose() * x_arm;
+    y.bottomRows(n_).noalias() = inv_.bottomRightCorner(n_, n_).transpose() * x_arm;
+    y.bottomRows(n_).noalias() += inv_.topRightCorner(3, n_).transpose().lazyProduct(x_top);
+  }
+
+  void put(bp::object & d, int i, PyObject * value)
   {
     if (value == nullptr) {
       bp::throw_error_already_set();
@@ -720,7 +830,7 @@ private:
     }
   }
 
-  void put_shared(bp::dict & d, int i, PyObject * value)
+  void put_shared(bp::object & d, int i, PyObject * value)
   {
     Py_INCREF(value);
     put(d, i, value);
@@ -743,7 +853,8 @@ private:
 
   bp::object fields(bool frozen)
   {
-    bp::dict d;
+    // A copy of the template has every key: filling it replaces values, never grows it.
+    bp::object d{bp::handle<>(PyDict_Copy(fields_template_.ptr()))};
     int i = 0;
     put(d, i++, PyFloat_FromDouble(sigma_g_));
     put(d, i++, PyFloat_FromDouble(sigma_max_));
@@ -764,7 +875,13 @@ private:
     put(d, i++, matrix_to_numpy(jb0_.rightCols(n_)));
     put(d, i++, vector_to_numpy(nu_.head(3)));
     put(d, i++, vector_to_numpy(nu_.tail(6 * m_)));
-    put(d, i++, matrix_to_numpy(gamma_ext_.block(6, 6, 6 * m_, n_)));
+    // Gamma, Gamma_dot, J_oplus and the blocks of M_hat and C_hat are views of the arrays of
+    // Gamma_ext, Gamma_ext_dot, M_hat and C_hat, as the reference's.
+    const Ref gamma_ext(matrix_to_numpy(gamma_ext_));
+    const Ref gamma_ext_dot(matrix_to_numpy(gamma_ext_dot_));
+    const Ref m_hat(matrix_to_numpy(m_hat_, true));
+    const Ref c_hat(matrix_to_numpy(c_hat_));
+    put(d, i++, view_of(gamma_ext.get(), 6, 6, 6 * m_, n_));
     // The inverse and the basis of a frozen tick are those it froze, as objects.
     if (frozen) {
       put_shared(d, i++, freeze_j_inv_obj_.get());
@@ -774,18 +891,18 @@ private:
       remember_inverse(j_inv);
       put(d, i++, j_inv);
     }
-    put(d, i++, matrix_to_numpy(gamma_ext_.topRows(g_)));
-    put(d, i++, matrix_to_numpy(gamma_ext_dot_.topRows(g_)));
-    put(d, i++, matrix_to_numpy(gamma_ext_));
-    put(d, i++, matrix_to_numpy(gamma_ext_dot_));
+    put(d, i++, view_of(gamma_ext.get(), 0, 0, g_, nv_));
+    put(d, i++, view_of(gamma_ext_dot.get(), 0, 0, g_, nv_));
+    put_shared(d, i++, gamma_ext.get());
+    put_shared(d, i++, gamma_ext_dot.get());
     put(d, i++, matrix_to_numpy(inv_));
-    put(d, i++, matrix_to_numpy(mass_matrix_));
+    put(d, i++, matrix_to_numpy(mass_matrix_, true));
     put(d, i++, matrix_to_numpy(coriolis_));
-    put(d, i++, matrix_to_numpy(m_hat_));
-    put(d, i++, matrix_to_numpy(c_hat_));
-    put(d, i++, matrix_to_numpy(m_hat_.block(3, 3, g_ - 3, g_ - 3)));
-    put(d, i++, matrix_to_numpy(c_hat_.block(3, 3, g_ - 3, g_ - 3)));
-    put(d, i++, matrix_to_numpy(c_hat_.block(3, 0, g_ - 3, 3)));
+    put_shared(d, i++, m_hat.get());
+    put_shared(d, i++, c_hat.get());
+    put(d, i++, view_of(m_hat.get(), 3, 3, g_ - 3, g_ - 3));
+    put(d, i++, view_of(c_hat.get(), 3, 3, g_ - 3, g_ - 3));
+    put(d, i++, view_of(c_hat.get(), 3, 0, g_ - 3, 3));
     put(d, i++, PyFloat_FromDouble(residual_));
     // n_basis, k_basis, z_basis: made here, put after the per-EE fields.
     PyObject * basis[3] = {nullptr, nullptr, nullptr};
@@ -820,7 +937,7 @@ private:
     for (int k = 0; k < 3; ++k) {
       shared ? put_shared(d, i++, basis[k]) : put(d, i++, basis[k]);
     }
-    put(d, i++, matrix_to_numpy(m_hat_.bottomRightCorner(r_, r_)));
+    put(d, i++, view_of(m_hat.get(), g_, g_, r_, r_));
     put(d, i++, vector_to_numpy(zetas_));
     put(d, i++, PyFloat_FromDouble(alpha_sigma_));
     if (!frozen && !freeze_unavailable_) {
@@ -865,6 +982,7 @@ private:
   double mass_;
   bp::object tiers_[3];
   bp::object keys_[kFieldCount];
+  bp::dict fields_template_;  // every key, in field order: a tick's dict is its copy
   bp::object ee_frames_;
 
   double sigma_c2_ = 0.0, sigma_c3_ = 0.0, lambda_j_ = 1.0, hysteresis_ = 0.0;
@@ -874,7 +992,7 @@ private:
 
   MatrixXd mass_matrix_, coriolis_, j_e_, dj_e_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
   MatrixXd r_ec_jcom_, j_pinv_, j_inv_, inv_, m_inv_, m_hat_, c_hat_, work_, c_inner_;
-  MatrixXd others_, held_product_, positions_;
+  MatrixXd others_, held_product_, positions_, mdot_;
   MatrixXd n_cur_, n_prev_, n_basis_, k_basis_, z_basis_, k_dot_, z_dot_, alpha_;
   VectorXd nu_, zetas_, block_, held_;
   Index limiting_ = 0;
@@ -904,6 +1022,8 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
   import_numpy();
   bp::scope().attr("INVERSE_FLOOR") = kInverseFloor;
   bp::scope().attr("LU_FLOOR") = kLuFloor;
+  bp::scope().attr("MAX_SQUARED") = kMaxSquared;
+  bp::scope().attr("UNIT_NORM2_SLACK") = kUnitNorm2Slack;
   bp::class_<CompiledTick, boost::noncopyable>(
     "CompiledTick",
     "The tick of DynamicsCore for one pinocchio.Model (copied), its EE frame indices (an int "
@@ -916,6 +1036,9 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
     .def("reset", &CompiledTick::reset, bp::args("self"), "Forget the history.")
     .def("step", &CompiledTick::step, bp::args("self", "q", "v"),
          "One tick at validated float64 q (7+n), v (6+n): the dict of Tick's fields.")
+    .def("step_if_valid", &CompiledTick::step_if_valid, bp::args("self", "q", "v"),
+         "step(q, v) if validate_state would pass q and v unchanged (float64 vectors, within "
+         "its limits), else None.")
     .def("unavoidable", &CompiledTick::unavoidable, bp::args("self", "q", "v"),
          "Only the Pinocchio calls and the two SVDs of a tick (the bench's compiled "
          "floor); changes no state a tick reads.");

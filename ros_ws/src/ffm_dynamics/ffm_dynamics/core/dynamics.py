@@ -50,6 +50,9 @@ class DynamicsCore:
         self._tick = CompiledTick(robot.model, tuple(robot.ee_frame_ids),
                                   (Tier.EXACT, Tier.DAMPED, Tier.FROZEN))
         self._compiled_step = self._tick.step
+        # Without continuous joints, a state validate_state passes unchanged needs no call to
+        # it: the compiled tick checks that within its limits and answers None otherwise.
+        self._step_if_valid = None if robot.continuous_joints else self._tick.step_if_valid
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -79,7 +82,10 @@ class DynamicsCore:
         ``(cos, sin)`` here). Raises :class:`~ffm_dynamics.core.errors.InvalidStateError` for
         unusable input.
         """
-        q, v = validate_state(q, v, self._nq, self._nv)
-        if self._to_pinocchio is not None:
-            q = self._to_pinocchio(q)
-        return tick_from_fields(self._compiled_step(q, v))
+        fields = None if self._step_if_valid is None else self._step_if_valid(q, v)
+        if fields is None:
+            q, v = validate_state(q, v, self._nq, self._nv)
+            if self._to_pinocchio is not None:
+                q = self._to_pinocchio(q)
+            fields = self._compiled_step(q, v)
+        return tick_from_fields(fields)
