@@ -657,14 +657,14 @@ private:
     k_dot_.bottomRows(n_).noalias() = -j_pinv_ * jdot_n;
     k_dot_.topRows(3).noalias() = -jb1_ * k_basis_;
     k_dot_.topRows(3).noalias() -= jbar_v * k_dot_.bottomRows(n_);
-    const MatrixXd mk = times_basis(mass_matrix_, k_basis_);
+    const MatrixXd mk = mass_matrix_ * k_basis_;
     MatrixXd mu = k_basis_.transpose() * mk;
     mu = 0.5 * (mu + mu.transpose()).eval();
     // mu_dot = S + S^T, S = K^T C K + K^T M K_dot (Mdot = C + C^T; the matrix form), summed
     // as K^T Mdot K + X + X^T, X = K^T M K_dot, from the Mdot K that Z_dot needs too.
     mdot_ = coriolis_ + coriolis_.transpose();
-    MatrixXd z_num = times_basis(mdot_, k_basis_);
-    const MatrixXd mk_dot = times_basis(mass_matrix_, k_dot_);
+    MatrixXd z_num = mdot_ * k_basis_;
+    const MatrixXd mk_dot = mass_matrix_ * k_dot_;
     const MatrixXd x = k_basis_.transpose() * mk_dot;
     MatrixXd mu_dot = k_basis_.transpose() * z_num;
     mu_dot += x + x.transpose();
@@ -691,16 +691,8 @@ private:
     gamma_ext_.bottomRows(r_) = z_basis_.transpose();
   }
 
-  // y = x k (x N x N) for a k (N x r) whose rows 3:6 are zero, as K_hat and K_dot.
-  template <typename X, typename K>
-  MatrixXd times_basis(const X & x, const K & k) const
-  {
-    MatrixXd y = x.leftCols(3) * k.topRows(3);
-    y.noalias() += x.rightCols(n_) * k.bottomRows(n_);
-    return y;
-  }
-
-  // Gamma_ext^-1 block-wise near an exact singularity (see reference.structured_inverse).
+  // Gamma_ext^-1 block-wise (see reference.structured_inverse): near an exact singularity,
+  // and for a fresh ruler (alpha = Z_q^T N_hat = E, its inverse E) at every tick.
   void structured_inverse()
   {
     if (!has_pinv_) {
@@ -714,13 +706,14 @@ private:
     h.rightCols(e) = -MatrixXd::Identity(e, e);
     MatrixXd x = -(j_pinv_ * h);
     if (r_ > 0) {
-      // alpha^-1 with its singular values raised to INVERSE_FLOOR.
-      svd_r_.compute(alpha_);
-      const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
-      const MatrixXd alpha_inv =
-        svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose();
+      MatrixXd p_zeta = n_cur_;
+      if (tier_now_ == kFrozen) {
+        // alpha^-1 with its singular values raised to INVERSE_FLOOR.
+        svd_r_.compute(alpha_);
+        const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
+        p_zeta = n_cur_ * (svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose());
+      }
       const auto z_a = gamma_ext_.bottomRows(r_);
-      const MatrixXd p_zeta = n_cur_ * alpha_inv;
       MatrixXd row = z_a.rightCols(n_) * x;
       row.leftCols(3) += z_a.middleCols(3, 3);
       x.noalias() -= p_zeta * row;
@@ -765,23 +758,22 @@ private:
   // C_hat = G^-T (C - M G^-1 G_dot) G^-1 with G = Gamma_ext.
   void reduced_dynamics()
   {
-    const bool done = sigma_g_ > kLuFloor * sigma_max_ && alpha_sigma_ > kLuFloor &&
-      block_inverse();
+    // A frozen ruler (alpha != E) away from the singularity takes the LU of block_inverse; a
+    // fresh one the block-wise inverse from J_oplus^+, fewer and larger products than the LU.
+    const bool done = tier_now_ == kFrozen && sigma_g_ > kLuFloor * sigma_max_ &&
+      alpha_sigma_ > kLuFloor && block_inverse();
     if (!done) {
       structured_inverse();
     }
-    m_inv_.resize(nv_, nv_);
-    times_inverse(mass_matrix_, m_inv_);
+    m_inv_.noalias() = mass_matrix_ * inv_;
     // M_hat is symmetric: its lower triangle, mirrored.
     m_hat_.resize(nv_, nv_);
     m_hat_.triangularView<Eigen::Lower>() = inv_.transpose() * m_inv_;
     m_hat_.triangularView<Eigen::StrictlyUpper>() = m_hat_.transpose();
     work_ = coriolis_;
     work_.noalias() -= m_inv_ * gamma_ext_dot_;
-    c_inner_.resize(nv_, nv_);
-    times_inverse(work_, c_inner_);
-    c_hat_.resize(nv_, nv_);
-    inverse_transpose_times(c_inner_, c_hat_);
+    c_inner_.noalias() = work_ * inv_;
+    c_hat_.noalias() = inv_.transpose() * c_inner_;
     // Off the diagonal blocks (v_c | w_b and EEs | ruler), by symmetry the strictly lower ones.
     const Index e = g_ - 3;
     double off = m_hat_.block(3, 0, nv_ - 3, 3).cwiseAbs().maxCoeff();
@@ -789,33 +781,6 @@ private:
       off = std::max(off, m_hat_.block(g_, 3, r_, e).cwiseAbs().maxCoeff());
     }
     residual_ = off / m_hat_.cwiseAbs().maxCoeff();
-  }
-
-  // y = x inv_ (x and y N x N), reading only the blocks of Gamma_ext^-1 that both inverses
-  // fill: its rows 3:6 are [0 E 0] and its rows 6: are zero in columns 0:3.
-  template <typename X, typename Y>
-  void times_inverse(const X & x, Y & y) const
-  {
-    const auto x_top = x.leftCols(3), x_arm = x.rightCols(n_);
-    y.leftCols(3).noalias() = x_top.lazyProduct(inv_.topLeftCorner(3, 3));
-    y.middleCols(3, 3) = x.middleCols(3, 3);
-    y.middleCols(3, 3).noalias() += x_top.lazyProduct(inv_.block(0, 3, 3, 3));
-    y.middleCols(3, 3).noalias() += x_arm * inv_.block(6, 3, n_, 3);
-    y.rightCols(n_).noalias() = x_arm * inv_.bottomRightCorner(n_, n_);
-    y.rightCols(n_).noalias() += x_top.lazyProduct(inv_.topRightCorner(3, n_));
-  }
-
-  // y = inv_^T x, as times_inverse.
-  template <typename X, typename Y>
-  void inverse_transpose_times(const X & x, Y & y) const
-  {
-    const auto x_top = x.topRows(3), x_arm = x.bottomRows(n_);
-    y.topRows(3).noalias() = inv_.topLeftCorner(3, 3).transpose().lazyProduct(x_top);
-    y.middleRows(3, 3) = x.middleRows(3, 3);
-    y.middleRows(3, 3).noalias() += inv_.block(0, 3, 3, 3).transpose().lazyProduct(x_top);
-    y.middleRows(3, 3).noalias() += inv_.block(6, 3, n_, 3).transpose() * x_arm;
-    y.bottomRows(n_).noalias() = inv_.bottomRightCorner(n_, n_).transpose() * x_arm;
-    y.bottomRows(n_).noalias() += inv_.topRightCorner(3, n_).transpose().lazyProduct(x_top);
   }
 
   void put(bp::object & d, int i, PyObject * value)
