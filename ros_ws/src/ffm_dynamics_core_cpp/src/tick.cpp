@@ -51,8 +51,8 @@ namespace {
 constexpr double kInverseFloor = 1e-9;
 constexpr double kLuFloor = 1e-7;
 constexpr int kExact = 0, kDamped = 1, kFrozen = 2;
-// Must equal MAX_ABS_VALUE * MAX_ABS_VALUE and _UNIT_NORM2_SLACK of ffm_dynamics/core/state.py (a test
-// checks it): the limits of validate_state that step_if_valid's check stays within.
+// Must equal MAX_ABS_VALUE * MAX_ABS_VALUE and _UNIT_NORM2_SLACK of ffm_dynamics/core/state.py
+// (a test checks it): the limits of validate_state that step_if_valid's check stays within.
 constexpr double kMaxSquared = 1e100 * 1e100;
 constexpr double kUnitNorm2Slack = 4.0 * std::numeric_limits<double>::epsilon();
 
@@ -711,7 +711,8 @@ private:
         // alpha^-1 with its singular values raised to INVERSE_FLOOR.
         svd_r_.compute(alpha_);
         const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
-        p_zeta = n_cur_ * (svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose());
+        p_zeta =
+          n_cur_ * (svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose());
       }
       const auto z_a = gamma_ext_.bottomRows(r_);
       MatrixXd row = z_a.rightCols(n_) * x;
@@ -758,8 +759,8 @@ private:
   // C_hat = G^-T (C - M G^-1 G_dot) G^-1 with G = Gamma_ext.
   void reduced_dynamics()
   {
-    // A frozen ruler (alpha != E) away from the singularity takes the LU of block_inverse; a
-    // fresh one the block-wise inverse from J_oplus^+, fewer and larger products than the LU.
+    // A frozen ruler (alpha != E) away from the singularity takes the LU of block_inverse;
+    // every other tick the block-wise inverse from J_oplus^+: fewer and larger products.
     const bool done = tier_now_ == kFrozen && sigma_g_ > kLuFloor * sigma_max_ &&
       alpha_sigma_ > kLuFloor && block_inverse();
     if (!done) {
