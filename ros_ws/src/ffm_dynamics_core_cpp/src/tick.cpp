@@ -54,19 +54,27 @@ namespace {
 constexpr double kInverseFloor = 1e-9;
 constexpr double kLuFloor = 1e-7;
 constexpr int kExact = 0, kDamped = 1, kFrozen = 2;
+// Must equal MAX_ABS_VALUE * MAX_ABS_VALUE and _UNIT_NORM2_SLACK of ffm_dynamics/core/state.py
+// (a test checks it): the limits of validate_state that step_if_valid's check stays within.
+constexpr double kMaxSquared = 1e100 * 1e100;
+constexpr double kUnitNorm2Slack = 4.0 * std::numeric_limits<double>::epsilon();
 
-// A new C-ordered float64 NumPy array holding m.
+// A new C-ordered float64 NumPy array holding m. A symmetric m is copied as it is stored:
+// its column-major storage is the row-major storage of m^T = m.
 template <typename Derived>
-PyObject * matrix_to_numpy(const Eigen::MatrixBase<Derived> & m)
+PyObject * matrix_to_numpy(const Eigen::MatrixBase<Derived> & m, bool symmetric = false)
 {
   npy_intp dims[2] = {static_cast<npy_intp>(m.rows()), static_cast<npy_intp>(m.cols())};
   PyObject * arr = PyArray_SimpleNew(2, dims, NPY_DOUBLE);
   if (arr == nullptr) {
     bp::throw_error_already_set();
   }
-  Eigen::Map<RowMajor>(
-    static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr))), m.rows(),
-    m.cols()) = m;
+  double * out = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
+  if (symmetric) {
+    Eigen::Map<MatrixXd>(out, m.rows(), m.cols()) = m;
+  } else {
+    Eigen::Map<RowMajor>(out, m.rows(), m.cols()) = m;
+  }
   return arr;
 }
 
@@ -83,9 +91,43 @@ PyObject * vector_to_numpy(const Eigen::MatrixBase<Derived> & x)
   return arr;
 }
 
+// A view of rows x cols of the 2-D array `base` from (row, col), which it keeps alive.
+PyObject * view_of(PyObject * base, Index row, Index col, Index rows, Index cols)
+{
+  auto * b = reinterpret_cast<PyArrayObject *>(base);
+  npy_intp dims[2] = {static_cast<npy_intp>(rows), static_cast<npy_intp>(cols)};
+  npy_intp * strides = PyArray_STRIDES(b);
+  char * data = PyArray_BYTES(b) + row * strides[0] + col * strides[1];
+  PyArray_Descr * descr = PyArray_DESCR(b);
+  Py_INCREF(descr);  // stolen by PyArray_NewFromDescr
+  PyObject * arr = PyArray_NewFromDescr(&PyArray_Type, descr, 2, dims, strides, data,
+                                        NPY_ARRAY_ALIGNED | NPY_ARRAY_WRITEABLE, nullptr);
+  if (arr == nullptr) {
+    bp::throw_error_already_set();
+  }
+  Py_INCREF(base);  // stolen by PyArray_SetBaseObject
+  if (PyArray_SetBaseObject(reinterpret_cast<PyArrayObject *>(arr), base) != 0) {
+    Py_DECREF(arr);
+    bp::throw_error_already_set();
+  }
+  return arr;
+}
+
 void make_read_only(PyObject * arr)
 {
   PyArray_CLEARFLAGS(reinterpret_cast<PyArrayObject *>(arr), NPY_ARRAY_WRITEABLE);
+}
+
+// Whether obj is a NumPy float64 vector of `size`, aligned, native and contiguous: an array
+// validate_state would return as it is.
+bool plain_vector(PyObject * obj, Index size)
+{
+  if (!PyArray_CheckExact(obj)) {
+    return false;
+  }
+  auto * arr = reinterpret_cast<PyArrayObject *>(obj);
+  return PyArray_TYPE(arr) == NPY_DOUBLE && PyArray_NDIM(arr) == 1 &&
+         PyArray_DIM(arr, 0) == size && PyArray_ISCARRAY_RO(arr) && PyArray_ISNOTSWAPPED(arr);
 }
 
 // The float64 contents of a 1-D array of `size` (the Python side validated it).
@@ -292,6 +334,7 @@ public:
     }
     for (int i = 0; i < kFieldCount; ++i) {
       keys_[i] = bp::object(bp::handle<>(PyUnicode_InternFromString(kFieldNames[i])));
+      fields_template_[keys_[i]] = bp::object();
     }
     bp::list names;
     for (const auto fid : fids_) {
@@ -359,6 +402,30 @@ public:
       ticks_in_tier_ = 1;
     }
     return fields(frozen);
+  }
+
+  // step() when validate_state(q, v) would return them unchanged, by a check inside its
+  // limits: float64 vectors of the model's sizes, |(q, v)|^2 within half of MAX_ABS_VALUE^2
+  // (where the rounding of this sum and NumPy's cannot disagree) and the quaternion's
+  // squared norm within half the slack of 1 (a disagreement there would move nothing but
+  // rounding: the reason of the slack); None otherwise, for the caller to validate.
+  bp::object step_if_valid(const bp::object & q_obj, const bp::object & v_obj)
+  {
+    if (!plain_vector(q_obj.ptr(), model_.nq) || !plain_vector(v_obj.ptr(), nv_)) {
+      return bp::object();
+    }
+    const Eigen::Map<const VectorXd> q(
+      static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(q_obj.ptr()))),
+      model_.nq);
+    const Eigen::Map<const VectorXd> v(
+      static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(v_obj.ptr()))),
+      nv_);
+    const double squared = q.squaredNorm() + v.squaredNorm();
+    const double unit = q.segment<4>(3).squaredNorm() - 1.0;
+    if (!(squared <= 0.5 * kMaxSquared) || !(std::abs(unit) <= 0.5 * kUnitNorm2Slack)) {
+      return bp::object();
+    }
+    return step(q_obj, v_obj);
   }
 
   // The part of a tick no implementation avoids, all in C++: the Pinocchio calls at (q, v)
@@ -897,15 +964,16 @@ private:
     const MatrixXd mk = mass_matrix_ * k_basis_;
     MatrixXd mu = k_basis_.transpose() * mk;
     mu = 0.5 * (mu + mu.transpose()).eval();
-    // mu_dot = S + S^T, S = K^T C K + K^T M K_dot (Mdot = C + C^T; the matrix form).
-    const MatrixXd ck = coriolis_ * k_basis_;
+    // mu_dot = S + S^T, S = K^T C K + K^T M K_dot (Mdot = C + C^T; the matrix form), summed
+    // as K^T Mdot K + X + X^T, X = K^T M K_dot, from the Mdot K that Z_dot needs too.
+    mdot_ = coriolis_ + coriolis_.transpose();
+    MatrixXd z_num = mdot_ * k_basis_;
     const MatrixXd mk_dot = mass_matrix_ * k_dot_;
-    MatrixXd s = k_basis_.transpose() * ck;
-    s.noalias() += k_basis_.transpose() * mk_dot;
-    const MatrixXd mu_dot = s + s.transpose();
+    const MatrixXd x = k_basis_.transpose() * mk_dot;
+    MatrixXd mu_dot = k_basis_.transpose() * z_num;
+    mu_dot += x + x.transpose();
+    mu_dot = 0.5 * (mu_dot + mu_dot.transpose()).eval();
     // Z_dot = (Mdot K + M K_dot - Z_a mu_dot) mu_K^-1.
-    MatrixXd z_num = ck;
-    z_num.noalias() += coriolis_.transpose() * k_basis_;
     z_num += mk_dot;
     if (r_ == 1) {
       z_basis_ = mk / mu(0, 0);
@@ -913,17 +981,22 @@ private:
       z_num -= z_basis_ * mu_dot(0, 0);
       z_dot_ = z_num / mu(0, 0);
     } else {
+      // mu_K^-1 once (r x r, from its Cholesky factor), then products instead of two
+      // triangular solves with N right-hand sides each.
       llt_.compute(mu);
-      z_basis_ = llt_.solve(mk.transpose()).transpose();
+      const MatrixXd mu_inv = llt_.solve(MatrixXd::Identity(r_, r_));
+      z_basis_.resize(nv_, r_);
       z_basis_.topRows(3).setZero();
+      z_basis_.bottomRows(nv_ - 3).noalias() = mk.bottomRows(nv_ - 3) * mu_inv;
       z_num.noalias() -= z_basis_ * mu_dot;
-      z_dot_ = llt_.solve(z_num.transpose()).transpose();
+      z_dot_.noalias() = z_num * mu_inv;
     }
     gamma_ext_dot_.bottomRows(r_).rightCols(nv_ - 3) = z_dot_.bottomRows(nv_ - 3).transpose();
     gamma_ext_.bottomRows(r_) = z_basis_.transpose();
   }
 
-  // Gamma_ext^-1 block-wise near an exact singularity (see reference.structured_inverse).
+  // Gamma_ext^-1 block-wise (see reference.structured_inverse): near an exact singularity,
+  // and for a fresh ruler (alpha = Z_q^T N_hat = E, its inverse E) at every tick.
   void structured_inverse()
   {
     if (!has_pinv_) {
@@ -937,13 +1010,15 @@ private:
     h.rightCols(e) = -MatrixXd::Identity(e, e);
     MatrixXd x = -(j_pinv_ * h);
     if (r_ > 0) {
-      // alpha^-1 with its singular values raised to INVERSE_FLOOR.
-      svd_r_.compute(alpha_);
-      const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
-      const MatrixXd alpha_inv =
-        svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose();
+      MatrixXd p_zeta = n_cur_;
+      if (tier_now_ == kFrozen) {
+        // alpha^-1 with its singular values raised to INVERSE_FLOOR.
+        svd_r_.compute(alpha_);
+        const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
+        p_zeta =
+          n_cur_ * (svd_r_.vt().transpose() * gain.asDiagonal() * svd_r_.u().transpose());
+      }
       const auto z_a = gamma_ext_.bottomRows(r_);
-      const MatrixXd p_zeta = n_cur_ * alpha_inv;
       MatrixXd row = z_a.rightCols(n_) * x;
       row.leftCols(3) += z_a.middleCols(3, 3);
       x.noalias() -= p_zeta * row;
@@ -988,31 +1063,32 @@ private:
   // C_hat = G^-T (C - M G^-1 G_dot) G^-1 with G = Gamma_ext.
   void reduced_dynamics()
   {
-    const bool done = sigma_g_ > kLuFloor * sigma_max_ && alpha_sigma_ > kLuFloor &&
-      block_inverse();
+    // A frozen ruler (alpha != E) away from the singularity takes the LU of block_inverse;
+    // every other tick the block-wise inverse from J_oplus^+: fewer and larger products.
+    const bool done = tier_now_ == kFrozen && sigma_g_ > kLuFloor * sigma_max_ &&
+      alpha_sigma_ > kLuFloor && block_inverse();
     if (!done) {
       structured_inverse();
     }
     m_inv_.noalias() = mass_matrix_ * inv_;
-    m_hat_.noalias() = inv_.transpose() * m_inv_;
+    // M_hat is symmetric: its lower triangle, mirrored.
+    m_hat_.resize(nv_, nv_);
+    m_hat_.triangularView<Eigen::Lower>() = inv_.transpose() * m_inv_;
+    m_hat_.triangularView<Eigen::StrictlyUpper>() = m_hat_.transpose();
     work_ = coriolis_;
     work_.noalias() -= m_inv_ * gamma_ext_dot_;
     c_inner_.noalias() = work_ * inv_;
     c_hat_.noalias() = inv_.transpose() * c_inner_;
-    double off = 0.0;
-    for (Index j = 0; j < nv_; ++j) {
-      for (Index i = 0; i < nv_; ++i) {
-        const int bi = i < 3 ? 0 : (i < g_ ? 1 : 2);
-        const int bj = j < 3 ? 0 : (j < g_ ? 1 : 2);
-        if (bi != bj) {
-          off = std::max(off, std::abs(m_hat_(i, j)));
-        }
-      }
+    // Off the diagonal blocks (v_c | w_b and EEs | ruler), by symmetry the strictly lower ones.
+    const Index e = g_ - 3;
+    double off = m_hat_.block(3, 0, nv_ - 3, 3).cwiseAbs().maxCoeff();
+    if (r_ > 0) {
+      off = std::max(off, m_hat_.block(g_, 3, r_, e).cwiseAbs().maxCoeff());
     }
     residual_ = off / m_hat_.cwiseAbs().maxCoeff();
   }
 
-  void put(bp::dict & d, int i, PyObject * value)
+  void put(bp::object & d, int i, PyObject * value)
   {
     if (value == nullptr) {
       bp::throw_error_already_set();
@@ -1024,7 +1100,7 @@ private:
     }
   }
 
-  void put_shared(bp::dict & d, int i, PyObject * value)
+  void put_shared(bp::object & d, int i, PyObject * value)
   {
     Py_INCREF(value);
     put(d, i, value);
@@ -1047,7 +1123,8 @@ private:
 
   bp::object fields(bool frozen)
   {
-    bp::dict d;
+    // A copy of the template has every key: filling it replaces values, never grows it.
+    bp::object d{bp::handle<>(PyDict_Copy(fields_template_.ptr()))};
     int i = 0;
     put(d, i++, PyFloat_FromDouble(sigma_g_));
     put(d, i++, PyFloat_FromDouble(sigma_max_));
@@ -1068,7 +1145,13 @@ private:
     put(d, i++, matrix_to_numpy(jb0_.rightCols(n_)));
     put(d, i++, vector_to_numpy(nu_.head(3)));
     put(d, i++, vector_to_numpy(nu_.tail(6 * m_)));
-    put(d, i++, matrix_to_numpy(gamma_ext_.block(6, 6, 6 * m_, n_)));
+    // Gamma, Gamma_dot, J_oplus and the blocks of M_hat and C_hat are views of the arrays of
+    // Gamma_ext, Gamma_ext_dot, M_hat and C_hat, as the reference's.
+    const Ref gamma_ext(matrix_to_numpy(gamma_ext_));
+    const Ref gamma_ext_dot(matrix_to_numpy(gamma_ext_dot_));
+    const Ref m_hat(matrix_to_numpy(m_hat_, true));
+    const Ref c_hat(matrix_to_numpy(c_hat_));
+    put(d, i++, view_of(gamma_ext.get(), 6, 6, 6 * m_, n_));
     // The inverse and the basis of a frozen tick are those it froze, as objects.
     if (frozen) {
       put_shared(d, i++, freeze_j_inv_obj_.get());
@@ -1078,18 +1161,18 @@ private:
       remember_inverse(j_inv);
       put(d, i++, j_inv);
     }
-    put(d, i++, matrix_to_numpy(gamma_ext_.topRows(g_)));
-    put(d, i++, matrix_to_numpy(gamma_ext_dot_.topRows(g_)));
-    put(d, i++, matrix_to_numpy(gamma_ext_));
-    put(d, i++, matrix_to_numpy(gamma_ext_dot_));
+    put(d, i++, view_of(gamma_ext.get(), 0, 0, g_, nv_));
+    put(d, i++, view_of(gamma_ext_dot.get(), 0, 0, g_, nv_));
+    put_shared(d, i++, gamma_ext.get());
+    put_shared(d, i++, gamma_ext_dot.get());
     put(d, i++, matrix_to_numpy(inv_));
-    put(d, i++, matrix_to_numpy(mass_matrix_));
+    put(d, i++, matrix_to_numpy(mass_matrix_, true));
     put(d, i++, matrix_to_numpy(coriolis_));
-    put(d, i++, matrix_to_numpy(m_hat_));
-    put(d, i++, matrix_to_numpy(c_hat_));
-    put(d, i++, matrix_to_numpy(m_hat_.block(3, 3, g_ - 3, g_ - 3)));
-    put(d, i++, matrix_to_numpy(c_hat_.block(3, 3, g_ - 3, g_ - 3)));
-    put(d, i++, matrix_to_numpy(c_hat_.block(3, 0, g_ - 3, 3)));
+    put_shared(d, i++, m_hat.get());
+    put_shared(d, i++, c_hat.get());
+    put(d, i++, view_of(m_hat.get(), 3, 3, g_ - 3, g_ - 3));
+    put(d, i++, view_of(c_hat.get(), 3, 3, g_ - 3, g_ - 3));
+    put(d, i++, view_of(c_hat.get(), 3, 0, g_ - 3, 3));
     put(d, i++, PyFloat_FromDouble(residual_));
     // n_basis, k_basis, z_basis: made here, put after the per-EE fields.
     PyObject * basis[3] = {nullptr, nullptr, nullptr};
@@ -1124,7 +1207,7 @@ private:
     for (int k = 0; k < 3; ++k) {
       shared ? put_shared(d, i++, basis[k]) : put(d, i++, basis[k]);
     }
-    put(d, i++, matrix_to_numpy(m_hat_.bottomRightCorner(r_, r_)));
+    put(d, i++, view_of(m_hat.get(), g_, g_, r_, r_));
     put(d, i++, vector_to_numpy(zetas_));
     put(d, i++, PyFloat_FromDouble(alpha_sigma_));
     if (!frozen && !freeze_unavailable_) {
@@ -1169,6 +1252,7 @@ private:
   double mass_;
   bp::object tiers_[3];
   bp::object keys_[kFieldCount];
+  bp::dict fields_template_;  // every key, in field order: a tick's dict is its copy
   bp::object ee_frames_;
 
   double sigma_c2_ = 0.0, sigma_c3_ = 0.0, lambda_j_ = 1.0, hysteresis_ = 0.0;
@@ -1178,7 +1262,7 @@ private:
 
   MatrixXd mass_matrix_, coriolis_, j_e_, dj_e_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
   MatrixXd r_ec_jcom_, j_pinv_, j_inv_, inv_, m_inv_, m_hat_, c_hat_, work_, c_inner_;
-  MatrixXd others_, held_product_, positions_;
+  MatrixXd others_, held_product_, positions_, mdot_;
   MatrixXd n_cur_, n_prev_, n_basis_, k_basis_, z_basis_, k_dot_, z_dot_, alpha_;
   VectorXd nu_, zetas_, block_, held_;
   Index limiting_ = 0;
@@ -1214,6 +1298,8 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
   bp::def("base_state_from_cdr", &ffm_cdr::base_state_from_cdr, bp::args("raw"),
           "A nav_msgs/Odometry's CDR bytes as (stamp_ns, frame_id, position, quaternion, "
           "twist); ValueError if they do not decode (as ffm_dynamics.runtime.cdr).");
+  bp::scope().attr("MAX_SQUARED") = kMaxSquared;
+  bp::scope().attr("UNIT_NORM2_SLACK") = kUnitNorm2Slack;
   bp::class_<CompiledTick, boost::noncopyable>(
     "CompiledTick",
     "The tick of DynamicsCore for one pinocchio.Model (copied), its EE frame indices (an int "
@@ -1226,6 +1312,9 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
     .def("reset", &CompiledTick::reset, bp::args("self"), "Forget the history.")
     .def("step", &CompiledTick::step, bp::args("self", "q", "v"),
          "One tick at validated float64 q (7+n), v (6+n): the dict of Tick's fields.")
+    .def("step_if_valid", &CompiledTick::step_if_valid, bp::args("self", "q", "v"),
+         "step(q, v) if validate_state would pass q and v unchanged (float64 vectors, within "
+         "its limits), else None.")
     .def("unavoidable", &CompiledTick::unavoidable, bp::args("self", "q", "v"),
          "Only the Pinocchio calls and the two SVDs of a tick (the bench's compiled "
          "floor); changes no state a tick reads.")

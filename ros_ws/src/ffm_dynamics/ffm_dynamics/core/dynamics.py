@@ -53,6 +53,9 @@ class DynamicsCore:
         self._tick.set_output_names(robot.base_frame, tuple(robot.joint_names))
         self._compiled_step_cdr = self._tick.step_cdr
         self._last_cdr = False
+        # Without continuous joints, a state validate_state passes unchanged needs no call to
+        # it: the compiled tick checks that within its limits and answers None otherwise.
+        self._step_if_valid = None if robot.continuous_joints else self._tick.step_if_valid
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -85,10 +88,13 @@ class DynamicsCore:
         unusable input.
         """
         self._last_cdr = False
-        q, v = validate_state(q, v, self._nq, self._nv)
-        if self._to_pinocchio is not None:
-            q = self._to_pinocchio(q)
-        return tick_from_fields(self._compiled_step(q, v))
+        fields = None if self._step_if_valid is None else self._step_if_valid(q, v)
+        if fields is None:
+            q, v = validate_state(q, v, self._nq, self._nv)
+            if self._to_pinocchio is not None:
+                q = self._to_pinocchio(q)
+            fields = self._compiled_step(q, v)
+        return tick_from_fields(fields)
 
     def step_cdr(self, q: ArrayLike, v: ArrayLike, stamp_ns: int, world_frame: str, *,
                  reduced_dynamics: bool = True) -> TickCdr:
