@@ -149,8 +149,9 @@ def test_compiled_tick_uses_the_limits_of_validate_state():
 
 
 def test_step_if_valid_ticks_only_for_states_validate_state_returns_unchanged():
-    """The compiled check that lets DynamicsCore.step skip validate_state: it ticks only when
-    validate_state would return the very arrays it was given (else None), and then as step."""
+    """The compiled check that lets DynamicsCore.step (and step_cdr) skip validate_state: it
+    ticks only when validate_state would return the very arrays it was given (else None), and
+    then as step (and step_cdr)."""
     desc = robot('panda', 'bus')
     nq, nv = desc.model.nq, desc.model.nv
     q, v = states('panda', 'bus')[0]
@@ -163,20 +164,26 @@ def test_step_if_valid_ticks_only_for_states_validate_state_returns_unchanged():
     for q_in, v_in in candidates:
         compiled = ffm_dynamics_core_cpp.CompiledTick(desc.model, desc.ee_frame_id, tuple(Tier))
         compiled.set_thresholds(0.04, 0.0, 0.02, 0.0)
+        compiled.set_output_names(desc.base_frame, tuple(desc.joint_names))
         fields = compiled.step_if_valid(q_in, v_in)
+        written = compiled.step_cdr_if_valid(q_in, v_in, 0, 'world', True)
         try:
             q_out, v_out = validate_state(q_in, v_in, nq, nv)
             unchanged = q_out is q_in and v_out is v_in
         except InvalidStateError:
             unchanged = False
+        assert (written is None) == (fields is None)
         if fields is None:
             continue
         answered += 1
         assert unchanged
         plain = ffm_dynamics_core_cpp.CompiledTick(desc.model, desc.ee_frame_id, tuple(Tier))
         plain.set_thresholds(0.04, 0.0, 0.02, 0.0)
+        plain.set_output_names(desc.base_frame, tuple(desc.joint_names))
         _assert_ticks_match(tick_from_fields(fields), tick_from_fields(plain.step(q_out, v_out)),
                             v_out)
+        # The second tick of that history, with the step_cdr of the same state.
+        assert written == plain.step_cdr(q_out, v_out, 0, 'world', True)
     assert answered == 2  # the state itself, and with v at 1e99
 
 

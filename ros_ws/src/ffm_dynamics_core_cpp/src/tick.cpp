@@ -404,15 +404,15 @@ public:
     return fields(frozen);
   }
 
-  // step() when validate_state(q, v) would return them unchanged, by a check inside its
+  // Whether validate_state(q, v) would return q and v unchanged, by a check inside its
   // limits: float64 vectors of the model's sizes, |(q, v)|^2 within half of MAX_ABS_VALUE^2
   // (where the rounding of this sum and NumPy's cannot disagree) and the quaternion's
   // squared norm within half the slack of 1 (a disagreement there would move nothing but
-  // rounding: the reason of the slack); None otherwise, for the caller to validate.
-  bp::object step_if_valid(const bp::object & q_obj, const bp::object & v_obj)
+  // rounding: the reason of the slack). False sends the caller to validate_state.
+  bool valid_as_is(const bp::object & q_obj, const bp::object & v_obj) const
   {
     if (!plain_vector(q_obj.ptr(), model_.nq) || !plain_vector(v_obj.ptr(), nv_)) {
-      return bp::object();
+      return false;
     }
     const Eigen::Map<const VectorXd> q(
       static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(q_obj.ptr()))),
@@ -422,10 +422,13 @@ public:
       nv_);
     const double squared = q.squaredNorm() + v.squaredNorm();
     const double unit = q.segment<4>(3).squaredNorm() - 1.0;
-    if (!(squared <= 0.5 * kMaxSquared) || !(std::abs(unit) <= 0.5 * kUnitNorm2Slack)) {
-      return bp::object();
-    }
-    return step(q_obj, v_obj);
+    return squared <= 0.5 * kMaxSquared && std::abs(unit) <= 0.5 * kUnitNorm2Slack;
+  }
+
+  // step() when valid_as_is(q, v), else None.
+  bp::object step_if_valid(const bp::object & q_obj, const bp::object & v_obj)
+  {
+    return valid_as_is(q_obj, v_obj) ? step(q_obj, v_obj) : bp::object();
   }
 
   // The part of a tick no implementation avoids, all in C++: the Pinocchio calls at (q, v)
@@ -522,6 +525,14 @@ public:
     keep_history(frozen);
     return bp::make_tuple(conditioning_bytes, self_motion_bytes, reduced_bytes,
                           tiers_[tier_now_], sigma_g_);
+  }
+
+  // step_cdr() when valid_as_is(q, v), else None.
+  bp::object step_cdr_if_valid(const bp::object & q_obj, const bp::object & v_obj,
+                               long long stamp_ns, const std::string & world_frame, bool reduced)
+  {
+    return valid_as_is(q_obj, v_obj) ? step_cdr(q_obj, v_obj, stamp_ns, world_frame, reduced)
+                                     : bp::object();
   }
 
   // The dict of the Tick of the last step_cdr, as step() would have returned it. Only right
@@ -1325,6 +1336,9 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
          bp::args("self", "q", "v", "stamp_ns", "world_frame", "reduced"),
          "One tick as step, its outputs as CDR bytes: (conditioning, self_motion, "
          "reduced_dynamics or None, tier, sigma_g).")
+    .def("step_cdr_if_valid", &CompiledTick::step_cdr_if_valid,
+         bp::args("self", "q", "v", "stamp_ns", "world_frame", "reduced"),
+         "step_cdr(q, v, ...) if validate_state would pass q and v unchanged, else None.")
     .def("last_tick_fields", &CompiledTick::last_tick_fields, bp::args("self"),
          "The dict of Tick's fields of the last step_cdr, right after it succeeded.");
 }

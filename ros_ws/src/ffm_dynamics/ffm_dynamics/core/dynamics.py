@@ -55,7 +55,9 @@ class DynamicsCore:
         self._last_cdr = False
         # Without continuous joints, a state validate_state passes unchanged needs no call to
         # it: the compiled tick checks that within its limits and answers None otherwise.
-        self._step_if_valid = None if robot.continuous_joints else self._tick.step_if_valid
+        plain = not robot.continuous_joints
+        self._step_if_valid = self._tick.step_if_valid if plain else None
+        self._step_cdr_if_valid = self._tick.step_cdr_if_valid if plain else None
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -108,11 +110,14 @@ class DynamicsCore:
         No Tick is made (:meth:`last_tick` makes it). Raises as :meth:`step`.
         """
         self._last_cdr = False
-        q, v = validate_state(q, v, self._nq, self._nv)
-        if self._to_pinocchio is not None:
-            q = self._to_pinocchio(q)
-        outputs = TickCdr(*self._compiled_step_cdr(q, v, stamp_ns, world_frame,
-                                                   reduced_dynamics))
+        written = None if self._step_cdr_if_valid is None else self._step_cdr_if_valid(
+            q, v, stamp_ns, world_frame, reduced_dynamics)
+        if written is None:
+            q, v = validate_state(q, v, self._nq, self._nv)
+            if self._to_pinocchio is not None:
+                q = self._to_pinocchio(q)
+            written = self._compiled_step_cdr(q, v, stamp_ns, world_frame, reduced_dynamics)
+        outputs = TickCdr(*written)
         self._last_cdr = True
         return outputs
 
