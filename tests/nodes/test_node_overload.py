@@ -83,10 +83,12 @@ class _Setup:
             self.close()
             raise
 
-    def offer(self, ns):
-        """A base state and a joint state stamped ``ns``, in that order."""
+    def offer(self, ns, base=True, joints=True):
+        """A base state and a joint state stamped ``ns``, in that order (or one of them)."""
         # CDR: 4 bytes of encapsulation, then header.stamp (int32 sec, uint32 nanosec).
-        for payload, pub in ((self._base_bytes, self.base), (self._joint_bytes, self.joints)):
+        sends = ([(self._base_bytes, self.base)] if base else []) + (
+            [(self._joint_bytes, self.joints)] if joints else [])
+        for payload, pub in sends:
             struct.pack_into("<iI", payload, 4, *divmod(ns, 1_000_000_000))
             pub.publish(bytes(payload))
 
@@ -110,7 +112,7 @@ class _Setup:
         values = {kv.key: kv.value for kv in
                   self.listener.messages["/diagnostics"][index].status[0].values}
         return {key: int(values[key]) for key in (
-            "joint_states_total", "ticks", "shed_total", "rejected_total",
+            "joint_states_total", "base_states_total", "ticks", "shed_total", "rejected_total",
             "joint_states_before_base_state")}
 
     def settled(self):
@@ -132,7 +134,7 @@ class _Setup:
     def wait_for_answer(self, ns):
         self.listener.spin_until(lambda: ns in self.answers_from(ns), TIMEOUT,
                                  f"the answer to the joint state stamped {ns}\n"
-                                 + self.output[-3000:])
+                                 f"last /diagnostics: {self.counts()}\n" + self.output[-3000:])
 
     @property
     def output(self):
@@ -182,14 +184,26 @@ def test_joint_states_offered_faster_than_ticks_are_each_ticked_shed_or_rejected
 
 
 def _offer_to_stopped_node(setup):
-    """Offer ``BLOCK`` pairs while the node is stopped; return its counts' change and the
-    stamps of the block's answers once it has taken them all."""
+    """Offer the base states of ``BLOCK`` stamps to the running node, then their joint states
+    while it is stopped; return its counts' change and the stamps of the block's answers once
+    it has taken them all.
+
+    The base states go first and are taken before the stop: the backlog under test is the
+    joint states'. Offered with them, a resumed node could take a joint state before DDS has
+    handed over any base state of the block, pair it with the probe's (stale) and refuse it.
+    Every stamp of the block is within the default stale_timeout (0.1 s) of the base states
+    the node keeps."""
     before = setup.counts()
     stamps = [T0 + k * 1_000_000 for k in range(BLOCK)]
+    for ns in stamps:
+        setup.offer(ns, joints=False)
+    setup.listener.spin_until(
+        lambda: setup.counts()["base_states_total"] - before["base_states_total"] >= BLOCK,
+        TIMEOUT, f"the block's base states taken\n{setup.output[-3000:]}")
     os.kill(setup.process.popen.pid, signal.SIGSTOP)
     try:
         for ns in stamps:
-            setup.offer(ns)
+            setup.offer(ns, base=False)
     finally:
         os.kill(setup.process.popen.pid, signal.SIGCONT)
     setup.wait_for_answer(stamps[-1])

@@ -178,7 +178,7 @@ def test_queued_joint_states_tick_the_newest_and_count_the_others_as_shed(core, 
     values = dict(report.values)
     # Shed 2 in the 2 s since the session began (start_ns 0): 1 per second.
     assert values["shed_total"] == "2" and values["shed_rate_hz"] == "1.0"
-    assert values["joint_states_total"] == "3"
+    assert values["joint_states_total"] == "3" and values["base_states_total"] == "3"
 
 
 def test_every_joint_state_offered_is_ticked_shed_rejected_or_waited_for(core, robot):

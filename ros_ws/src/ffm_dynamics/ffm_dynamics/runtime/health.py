@@ -45,6 +45,8 @@ class Health:
         self.ticks = 0
         self.joint_states = 0
         """Joint states received since the start: each is ticked, shed, rejected or waited."""
+        self.base_states = 0
+        """Base states received since the start, accepted or rejected."""
         self.shed_total = 0
         """Joint states skipped since the start because a newer one was queued behind them."""
         self.last_tier = None
@@ -74,6 +76,8 @@ class Health:
         self._window[what] += count
         if what == 'joint_states':
             self.joint_states += count
+        else:
+            self.base_states += count
 
     def ticked(self, tick):
         """Count a tick of the core and keep its tier and sigma_G (of a ``Tick`` or a
@@ -125,6 +129,7 @@ class Health:
             ('output_rate_hz', f'{rate("outputs"):.1f}'),
             ('rejected_total', str(sum(self.rejected.values()))),
             ('joint_states_total', str(self.joint_states)),
+            ('base_states_total', str(self.base_states)),
             ('shed_total', str(self.shed_total)),
             ('shed_rate_hz', f'{rate("shed"):.1f}'),
             ('waiting_for', self.waiting_for or 'nothing'),
