@@ -372,13 +372,11 @@ public:
     }
   }
 
-  // One tick; returns the dict of Tick's fields (the tier as the Python Tier member).
-  bp::object step(const bp::object & q_obj, const bp::object & v_obj)
+  // The stages of one tick at (q, v) and the tier's count advanced, as both step and step_cdr
+  // run them; whether the tick is frozen.
+  template <typename Q, typename V>
+  bool run_stages(const Q & q, const V & v)
   {
-    bp::object q_keep, v_keep;
-    const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
-    const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
-
     coordinated_maps(q, v);
     conditioning();
     ee_conditioning();
@@ -401,6 +399,17 @@ public:
       tier_ = tier_now_;
       ticks_in_tier_ = 1;
     }
+    return frozen;
+  }
+
+  // One tick; returns the dict of Tick's fields (the tier as the Python Tier member).
+  bp::object step(const bp::object & q_obj, const bp::object & v_obj)
+  {
+    bp::object q_keep, v_keep;
+    const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
+    const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
+
+    const bool frozen = run_stages(q, v);
     return fields(frozen);
   }
 
@@ -487,28 +496,7 @@ public:
     const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
     const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
 
-    coordinated_maps(q, v);
-    conditioning();
-    ee_conditioning();
-    const bool frozen = tier_now_ == kFrozen;
-    j_oplus_inverse(frozen);
-    alpha_sigma_ = alignment_ = 1.0;
-    if (r_ > 0) {
-      self_motion_ruler(frozen);
-    }
-    reduced_dynamics();
-
-    if (r_ > 0) {
-      zetas_.noalias() = gamma_ext_.bottomRows(r_) * v;
-    } else {
-      zetas_.resize(0);
-    }
-    if (tier_now_ == tier_) {
-      ++ticks_in_tier_;
-    } else {
-      tier_ = tier_now_;
-      ticks_in_tier_ = 1;
-    }
+    const bool frozen = run_stages(q, v);
 
     if (!outputs_laid_out_) {
       lay_out_outputs();
