@@ -22,6 +22,7 @@ from ffm_dynamics.runtime.inputs import (
     JointStateInput,
     JointStateReader,
 )
+from helpers.rosbags_messages import rosbags_joint_state, rosbags_odometry
 
 RNG = np.random.default_rng(7)
 
@@ -103,49 +104,13 @@ def store():
     return get_typestore(Stores.ROS2_JAZZY)
 
 
-def _rosbags_joint_state(store, msg):
-    """The same ``sensor_msgs/JointState`` as a rosbags object, field by field."""
-    t = store.types
-    return t["sensor_msgs/msg/JointState"](
-        header=_rosbags_header(store, msg.header), name=list(msg.name),
-        position=np.array(msg.position), velocity=np.array(msg.velocity),
-        effort=np.array(msg.effort))
-
-
-def _rosbags_odometry(store, msg):
-    """The same ``nav_msgs/Odometry`` as a rosbags object, field by field."""
-    t = store.types
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    vector = t["geometry_msgs/msg/Vector3"]
-    pose = t["geometry_msgs/msg/Pose"](
-        position=t["geometry_msgs/msg/Point"](x=p.x, y=p.y, z=p.z),
-        orientation=t["geometry_msgs/msg/Quaternion"](x=o.x, y=o.y, z=o.z, w=o.w))
-    twist = t["geometry_msgs/msg/Twist"](linear=vector(x=lin.x, y=lin.y, z=lin.z),
-                                         angular=vector(x=ang.x, y=ang.y, z=ang.z))
-    return t["nav_msgs/msg/Odometry"](
-        header=_rosbags_header(store, msg.header), child_frame_id=msg.child_frame_id,
-        pose=t["geometry_msgs/msg/PoseWithCovariance"](
-            pose=pose, covariance=np.array(msg.pose.covariance)),
-        twist=t["geometry_msgs/msg/TwistWithCovariance"](
-            twist=twist, covariance=np.array(msg.twist.covariance)))
-
-
-def _rosbags_header(store, header):
-    t = store.types
-    return t["std_msgs/msg/Header"](
-        stamp=t["builtin_interfaces/msg/Time"](sec=header.stamp.sec,
-                                               nanosec=header.stamp.nanosec),
-        frame_id=header.frame_id)
-
-
 @pytest.mark.parametrize("little_endian", [True, False])
 @pytest.mark.parametrize("k", range(10))
 def test_rosbags_cdr_of_either_byte_order_decodes_to_the_same(store, little_endian, k):
     joint, odom = _random_joint_state(k), _random_odometry(k)
-    joint_raw = store.serialize_cdr(_rosbags_joint_state(store, joint),
+    joint_raw = store.serialize_cdr(rosbags_joint_state(store, joint),
                                     "sensor_msgs/msg/JointState", little_endian=little_endian)
-    odom_raw = store.serialize_cdr(_rosbags_odometry(store, odom), "nav_msgs/msg/Odometry",
+    odom_raw = store.serialize_cdr(rosbags_odometry(store, odom), "nav_msgs/msg/Odometry",
                                    little_endian=little_endian)
     _assert_same_joint_state(joint_state_from_cdr(bytes(joint_raw)), joint_state_from_msg(joint))
     _assert_same_base_state(base_state_from_cdr(bytes(odom_raw)), base_state_from_msg(odom))

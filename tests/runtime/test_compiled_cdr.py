@@ -24,6 +24,7 @@ from ffm_dynamics.runtime.cdr import (
     joint_state_from_cdr,
 )
 from ffm_dynamics.runtime.inputs import InputError
+from helpers.rosbags_messages import rosbags_joint_state, rosbags_odometry
 
 READERS = {'joint_state': (joint_state_from_cdr, compiled_joint_state_from_cdr),
            'base_state': (base_state_from_cdr, compiled_base_state_from_cdr)}
@@ -104,45 +105,10 @@ def test_either_byte_order_reads_alike(what, little_endian):
     store = get_typestore(Stores.ROS2_JAZZY)
     rng = np.random.default_rng(11)
     for k in range(20):
-        obj = (_rosbags_joint_state(store, _joint_state(k, rng)) if what == 'joint_state' else
-               _rosbags_odometry(store, _odometry(k, rng)))
+        obj = (rosbags_joint_state(store, _joint_state(k, rng)) if what == 'joint_state' else
+               rosbags_odometry(store, _odometry(k, rng)))
         raw = bytes(store.serialize_cdr(obj, TYPES[what], little_endian=little_endian))
         assert _assert_alike(what, raw)[0] != 'refused'
-
-
-def _rosbags_header(store, header):
-    t = store.types
-    return t['std_msgs/msg/Header'](
-        stamp=t['builtin_interfaces/msg/Time'](sec=header.stamp.sec,
-                                               nanosec=header.stamp.nanosec),
-        frame_id=header.frame_id)
-
-
-def _rosbags_joint_state(store, msg):
-    """The same ``sensor_msgs/JointState`` as a rosbags object, field by field."""
-    return store.types['sensor_msgs/msg/JointState'](
-        header=_rosbags_header(store, msg.header), name=list(msg.name),
-        position=np.array(msg.position), velocity=np.array(msg.velocity),
-        effort=np.array(msg.effort))
-
-
-def _rosbags_odometry(store, msg):
-    """The same ``nav_msgs/Odometry`` as a rosbags object, field by field."""
-    t = store.types
-    p, o = msg.pose.pose.position, msg.pose.pose.orientation
-    lin, ang = msg.twist.twist.linear, msg.twist.twist.angular
-    vector = t['geometry_msgs/msg/Vector3']
-    pose = t['geometry_msgs/msg/Pose'](
-        position=t['geometry_msgs/msg/Point'](x=p.x, y=p.y, z=p.z),
-        orientation=t['geometry_msgs/msg/Quaternion'](x=o.x, y=o.y, z=o.z, w=o.w))
-    twist = t['geometry_msgs/msg/Twist'](linear=vector(x=lin.x, y=lin.y, z=lin.z),
-                                         angular=vector(x=ang.x, y=ang.y, z=ang.z))
-    return t['nav_msgs/msg/Odometry'](
-        header=_rosbags_header(store, msg.header), child_frame_id=msg.child_frame_id,
-        pose=t['geometry_msgs/msg/PoseWithCovariance'](
-            pose=pose, covariance=np.array(msg.pose.covariance)),
-        twist=t['geometry_msgs/msg/TwistWithCovariance'](
-            twist=twist, covariance=np.array(msg.twist.covariance)))
 
 
 @pytest.mark.parametrize('what', READERS)
