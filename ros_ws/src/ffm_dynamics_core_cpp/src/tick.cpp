@@ -410,6 +410,7 @@ public:
     const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
 
     const bool frozen = run_stages(q, v);
+    keep_history(frozen);
     return fields(frozen);
   }
 
@@ -525,17 +526,17 @@ public:
 
   // The dict of the Tick of the last step_cdr, as step() would have returned it. Only right
   // after that step_cdr succeeded (no reset, step or failed step since: the caller keeps to
-  // that): fields() then keeps what keep_history() kept, so the history is unchanged.
+  // that), whose keep_history() kept the history.
   bp::object last_tick_fields()
   {
-    frozen_objects();
     return fields(tier_now_ == kFrozen);
   }
 
 private:
-  // What fields() keeps for the next ticks, without its Python objects: the inverse and the
-  // basis a later frozen tick reuses (their arrays made by frozen_objects() when a Tick needs
-  // them), and the basis the next one continues.
+  // What a tick keeps for the next ones, step's and step_cdr's alike: the inverse and the
+  // basis a later frozen tick reuses (their arrays are those fields() hands to the Tick of
+  // this one, or made by frozen_objects() when a frozen Tick needs them and this tick made
+  // none), and the basis the next one continues.
   void keep_history(bool frozen)
   {
     if (!frozen && !freeze_unavailable_) {
@@ -1120,8 +1121,12 @@ private:
     return arr;
   }
 
+  // The dict of the Tick of the tick just run, after its keep_history().
   bp::object fields(bool frozen)
   {
+    if (frozen) {
+      frozen_objects();
+    }
     // A copy of the template has every key: filling it replaces values, never grows it.
     bp::object d{bp::handle<>(PyDict_Copy(fields_template_.ptr()))};
     int i = 0;
@@ -1155,9 +1160,9 @@ private:
     if (frozen) {
       put_shared(d, i++, freeze_j_inv_obj_.get());
     } else {
-      // The dict takes the new array's reference; remember_inverse takes one of its own.
+      // The dict takes the new array's reference; share_inverse takes one of its own.
       PyObject * j_inv = matrix_to_numpy(j_inv_);
-      remember_inverse(j_inv);
+      share_inverse(j_inv);
       put(d, i++, j_inv);
     }
     put(d, i++, view_of(gamma_ext.get(), 0, 0, g_, nv_));
@@ -1185,15 +1190,11 @@ private:
         basis[k] = freeze_objs_[k].get();
       }
       shared = true;
-      n_prev_ = freeze_n_;
-      has_n_prev_ = true;
     } else {
       basis[0] = matrix_to_numpy(n_basis_);
       basis[1] = matrix_to_numpy(k_basis_);
       basis[2] = matrix_to_numpy(z_basis_);
-      remember_basis(basis);  // its own references: the dict takes the new arrays'
-      n_prev_ = n_basis_;
-      has_n_prev_ = true;
+      share_basis(basis);  // its own references: the dict takes the new arrays'
     }
     put(d, i++, PyFloat_FromDouble(alignment_));
     put_shared(d, i++, ee_frames_.ptr());
@@ -1209,14 +1210,12 @@ private:
     put(d, i++, view_of(m_hat.get(), g_, g_, r_, r_));
     put(d, i++, vector_to_numpy(zetas_));
     put(d, i++, PyFloat_FromDouble(alpha_sigma_));
-    if (!frozen && !freeze_unavailable_) {
-      has_freeze_ = true;
-    }
     return d;
   }
 
-  // The inverse a later frozen tick reuses: kept (read-only) unless this tick may not freeze.
-  void remember_inverse(PyObject * j_inv)
+  // The array of the inverse keep_history() kept, as a later frozen Tick shares it: this
+  // Tick's own (read-only), unless this tick may not freeze.
+  void share_inverse(PyObject * j_inv)
   {
     if (freeze_unavailable_) {
       return;
@@ -1224,11 +1223,10 @@ private:
     make_read_only(j_inv);
     Py_INCREF(j_inv);
     freeze_j_inv_obj_.reset(j_inv);
-    freeze_j_inv_ = j_inv_;
-    freeze_lambda_ = lambda_now_;
   }
 
-  void remember_basis(PyObject * const arrays[3])
+  // The arrays of the basis keep_history() kept, as share_inverse.
+  void share_basis(PyObject * const arrays[3])
   {
     if (freeze_unavailable_) {
       return;
@@ -1238,9 +1236,6 @@ private:
       Py_INCREF(arrays[k]);
       freeze_objs_[k].reset(arrays[k]);
     }
-    freeze_n_ = n_basis_;
-    freeze_k_ = k_basis_;
-    freeze_z_ = z_basis_;
   }
 
   pinocchio::Model model_;
