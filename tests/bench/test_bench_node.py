@@ -24,6 +24,9 @@ def _check_row(row, what):
     assert row["sent"] + row["load_dropped"] == 200, what
     assert row["skipped"] == 0, what
     assert 0.0 < row["p50_ms"] <= row["p99_ms"], what
+    # Each output is received by DDS before its callback runs, and after it was stamped.
+    assert 0.0 < row["delivered_p50_ms"] <= row["p50_ms"], what
+    assert row["delivered_p50_ms"] <= row["delivered_p99_ms"] <= row["p99_ms"], what
     # A server that answered 200 inputs used CPU and holds memory (at least its interpreter).
     assert row["cpu_ms_per_tick"] > 0.0 and row["cpu_percent"] > 0.0, what
     assert row["rss_start_mb"] > 10.0 and row["rss_end_mb"] > 10.0, what
@@ -50,7 +53,8 @@ def test_node_bench_compares_the_serving_loops_and_writes_its_figures(tmp_path):
                  "ratio dynamics events / relay", "target:", "memory: ",
                  "ratio dynamics lean / its I/O relay", "ratio dynamics events / its I/O relay",
                  "ratio dyn. single_thr / its I/O relay", "overload: joint states at 5000 Hz",
-                 "target: backlog newest", "first 1 s after the load starts"):
+                 "target: backlog newest, p99 of the served ticks at delivery",
+                 "first 1 s after the load starts"):
         assert line in done.stdout, (line, done.stdout)
     assert list(io) == ["dynamics", "dynamics_single_threaded", "dynamics_events"]
     assert figures["machine"]["cores"] >= 1 and figures["machine"]["cpu"]

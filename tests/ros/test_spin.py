@@ -37,7 +37,8 @@ class _Stop:
 
 @pytest.fixture
 def served():
-    """A node with two fast inputs (``tick`` wakes the loop, ``side`` does not), a 4 Hz timer
+    """A node with three fast inputs (``tick`` wakes the loop, ``side`` and ``with_info``, whose
+    callback takes the message info too, do not), a 4 Hz timer
     and its parameter services, served by the lean loop until the test ends."""
     yield from _serve_test_node()
 
@@ -47,9 +48,13 @@ def _serve_test_node():
     rclpy.init(context=context)
     node = rclpy.create_node('ffm_spin_test', context=context)
     node.declare_parameter('gain', 1.0)
-    got = {'tick': [], 'side': [], 'timer': 0, 'passes': 0}
+    got = {'tick': [], 'side': [], 'with_info': [], 'timer': 0, 'passes': 0}
     inputs = [node.create_subscription(Int64, topic, got[topic].append, RELIABLE_ALL)
               for topic in ('side', 'tick')]
+
+    def with_info(message, info):
+        got['with_info'].append((message, info))
+    inputs.insert(0, node.create_subscription(Int64, 'with_info', with_info, RELIABLE_ALL))
 
     def on_timer():
         got['timer'] += 1
@@ -63,7 +68,7 @@ def _serve_test_node():
     SingleThreadedExecutor.spin_once = counted_spin_once
     stop = _Stop()
     thread = threading.Thread(target=spin.spin_with_fast_inputs,
-                              args=(node, inputs, stop), kwargs={'wake_on': inputs[1:]})
+                              args=(node, inputs, stop), kwargs={'wake_on': inputs[-1:]})
     thread.start()
     try:
         yield node, got
@@ -127,6 +132,23 @@ def test_a_message_on_a_subscription_that_does_not_wake_the_loop_is_still_taken(
     side.publish(Int64(data=7))
     peer.spin_until(lambda: got['side'], 10.0, 'the side message')  # due within SERVICE_PERIOD
     assert got['side'][0].data == 7
+
+
+def test_a_callback_of_two_parameters_gets_the_message_and_its_info(served, peer):
+    """As with rclpy's executors: the message, then its MessageInfo (DDS's timestamps [ns] of
+    publishing and of reception, and the publisher's sequence numbers)."""
+    _, got = served
+    side = peer.publisher('with_info', Int64, RELIABLE_ALL)
+    peer.wait_for_subscribers(side)
+    for i in range(3):
+        side.publish(Int64(data=i))
+    peer.spin_until(lambda: len(got['with_info']) == 3, 10.0, 'three messages with info')
+    assert [message.data for message, _ in got['with_info']] == [0, 1, 2]
+    infos = [info for _, info in got['with_info']]
+    for info in infos:
+        assert 0 < info['source_timestamp'] <= info['received_timestamp']
+    sequence = [info['publication_sequence_number'] for info in infos]
+    assert sequence == list(range(sequence[0], sequence[0] + 3))
 
 
 def test_timers_and_parameter_services_are_served_while_inputs_flow(served, peer):

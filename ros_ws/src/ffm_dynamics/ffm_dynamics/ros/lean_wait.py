@@ -8,13 +8,17 @@ instead keeps one wait set over the binding the executors themselves build their
 ``rclpy.impl.implementation_singleton``, and takes fast messages straight from their
 subscriptions' handles (:func:`take_all`; :func:`take_within` waits on one subscription
 alone, as the dynamics node does for the base state of a joint state's stamp). That binding
-is not public API: its calls here are those of the rclpy series :data:`RCLPY_SERIES` (ROS 2
-Jazzy), and :func:`unsupported` says when the installed rclpy is another one, so that the
-loop serves with the stock executor instead.
+is not public API, nor is a subscription's callback kind (``_callback_type``, whether its
+callback takes the message info too) that :func:`take_all` reads as the executors do: both
+are used as in the rclpy series :data:`RCLPY_SERIES` (ROS 2 Jazzy), and :func:`unsupported`
+says when the installed rclpy is another one, so that the loop serves with the stock
+executor instead.
 """
 
 import importlib.metadata
 from contextlib import ExitStack, contextmanager
+
+from rclpy.subscription import Subscription
 
 try:
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
@@ -119,14 +123,23 @@ def take_all(subscriptions, stop) -> None:
     subscription, in the order given, until all are empty, so that a base state that arrived
     while a joint state was being served is taken before the next joint state, as the order of
     arrival has it. A stop request (``stop.requested``) ends the rounds: inputs faster than
-    the node can serve never leave the subscriptions empty."""
+    the node can serve never leave the subscriptions empty.
+
+    As rclpy's executors do, a callback of two parameters gets the message and its
+    ``MessageInfo`` dict (``source_timestamp``, ``received_timestamp`` [ns], ...), one of one
+    parameter the message alone."""
+    with_info = [sub._callback_type is Subscription.CallbackType.WithMessageInfo
+                 for sub in subscriptions]
     took = True
     while took and not stop.requested:
         took = False
-        for sub in subscriptions:
+        for sub, info in zip(subscriptions, with_info):
             taken = sub.handle.take_message(sub.msg_type, sub.raw)
             if taken is not None:
-                sub.callback(taken[0])
+                if info:
+                    sub.callback(*taken)
+                else:
+                    sub.callback(taken[0])
                 took = True
 
 
