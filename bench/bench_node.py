@@ -39,8 +39,10 @@ work (targets ``IO_TARGETS``); an overload run, joint states at ``OVERLOAD_RATE`
 default ``backlog`` (newest) beside ``backlog: all`` (target: p99 of the served ticks under
 ``OVERLOAD_P99_MS`` at delivery, DDS's reception in the receiver, whose own callback may lag
 behind it: both are printed); and the first ``FIRST_SECONDS`` after the load starts, with no
-warm-up, relay, I/O relay and node side by side (the largest latency in each ``PROFILE_STEP``). The
-steady-rate node runs use ``backlog: all``, ticking every input as the relays answer each.
+warm-up, relay, I/O relay and node side by side (the largest latency in each
+``PROFILE_STEP``, how many were answered and the largest gap between two outputs). The
+steady-rate and first-seconds node runs use ``backlog: all``, ticking every input as the
+relays answer each.
 The exit status is 1 when a target (the I/O ratios, the overload p99, memory) is missed.
 Writes bench/results/node.json (``--results``; node_ROBOT.json for another ``--robot``), with
 the machine (CPU model, cores, load). At the defaults, about eight minutes.
@@ -522,6 +524,12 @@ def _first_seconds_table(rows, seconds):
           f'latency [ms] in each {PROFILE_STEP:g} s')
     for key, r in rows.items():
         print(f'{LABELS[key]:16}' + ''.join(f'{x:7.1f}' for x in r['max_ms_by_step']))
+    # A hold of deliveries shows as a latency, samples lost in one as a gap between the stamps
+    # of two consecutive outputs (the node ticks each here, backlog all, as the relays answer
+    # each: with newest it would shed the joint states a hold queued up).
+    for key, r in rows.items():
+        print(f'{LABELS[key]:16}{r["received"]} of {r["sent"]} answered; largest gap '
+              f'{r["largest_gap_ms"]:.1f} ms, {r["gap_at_s"]:.2f} s in')
 
 
 def _table(title, rows, rate):
@@ -651,7 +659,7 @@ def main():
                              full_output=False, load_args=load_args, warmup=0.0),
             'io_relay_lean': measure(io_runs['io_relay_lean'], args.rate, first,
                                      full_output=True, load_args=load_args, warmup=0.0),
-            'dynamics': measure(node_args, args.rate, first, full_output=True,
+            'dynamics': measure(every, args.rate, first, full_output=True,
                                 load_args=load_args, warmup=0.0)}
     _first_seconds_table(rows, first)
     results['first_seconds'] = {**rows, 'step_s': PROFILE_STEP}

@@ -54,7 +54,7 @@ def test_node_bench_compares_the_serving_loops_and_writes_its_figures(tmp_path):
                  "ratio dynamics lean / its I/O relay", "ratio dynamics events / its I/O relay",
                  "ratio dyn. single_thr / its I/O relay", "overload: joint states at 5000 Hz",
                  "target: backlog newest, p99 of the served ticks at delivery",
-                 "first 1 s after the load starts"):
+                 "first 1 s after the load starts", "answered; largest gap"):
         assert line in done.stdout, (line, done.stdout)
     assert list(io) == ["dynamics", "dynamics_single_threaded", "dynamics_events"]
     assert figures["machine"]["cores"] >= 1 and figures["machine"]["cpu"]
