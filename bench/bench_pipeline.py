@@ -95,6 +95,13 @@ class TimedCore:
         self.step_ns = time.perf_counter_ns() - start
         return outputs
 
+    def step_cdr_parts(self, *args, **kwargs):
+        """``core.step_cdr_parts(...)``, its duration kept in :attr:`step_ns`."""
+        start = time.perf_counter_ns()
+        outputs = self.core.step_cdr_parts(*args, **kwargs)
+        self.step_ns = time.perf_counter_ns() - start
+        return outputs
+
     def reset(self):
         """``core.reset()``."""
         self.core.reset()

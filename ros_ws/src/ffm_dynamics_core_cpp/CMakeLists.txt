@@ -26,7 +26,10 @@ find_package(pinocchio REQUIRED)
 find_package(Boost REQUIRED
   COMPONENTS python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR})
 
-Python3_add_library(${PROJECT_NAME} MODULE WITH_SOABI src/tick.cpp)
+Python3_add_library(${PROJECT_NAME} MODULE WITH_SOABI src/tick.cpp src/base_state.cpp)
+# The base state's squared norm is rounded term by term, as Python's floats are: no fused
+# multiply-add (GCC contracts by default where the target has one; see base_state.hpp).
+set_source_files_properties(src/base_state.cpp PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 target_link_libraries(${PROJECT_NAME} PRIVATE
   pinocchio::pinocchio
   Boost::python${Python3_VERSION_MAJOR}${Python3_VERSION_MINOR}

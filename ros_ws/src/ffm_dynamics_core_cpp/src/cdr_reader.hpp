@@ -20,7 +20,12 @@
 #include <algorithm>
 #include <cstdint>
 #include <cstring>
+#include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
+
+#include "base_state.hpp"
 
 namespace ffm_cdr
 {
@@ -92,31 +97,58 @@ public:
     return text;
   }
 
+  // A string's bytes as Python's str holds them (the NUL, or whatever byte ends it, left
+  // out), not decoded.
+  std::pair<const char *, std::size_t> string_bytes()
+  {
+    const std::uint32_t n = count();
+    const char * start = data_ + pos_;
+    pos_ += n;
+    return {start, n > 0 ? n - 1 : 0};
+  }
+
+  // Where `n` float64 start (checked to lie within the buffer); read them with value().
+  const char * doubles_at(std::uint32_t n)
+  {
+    if (n == 0) {
+      return data_ + std::min(pos_, size_);
+    }
+    align(8);
+    if (pos_ > size_ || size_ - pos_ < 8 * static_cast<std::size_t>(n)) {
+      malformed(std::to_string(n) + " float64 at byte " + std::to_string(pos_) +
+                " run past the end of " + std::to_string(size_) + " bytes");
+    }
+    const char * start = data_ + pos_;
+    pos_ += 8 * static_cast<std::size_t>(n);
+    return start;
+  }
+
+  // The i-th float64 from `at` (of doubles_at), in the host's order.
+  double value(const char * at, std::size_t i) const
+  {
+    char raw[8];
+    std::memcpy(raw, at + 8 * i, 8);
+    if (swap_) {
+      std::reverse(raw, raw + 8);
+    }
+    double x;
+    std::memcpy(&x, raw, 8);
+    return x;
+  }
+
   // `n` float64 as a new 1-D NumPy array in the host's order.
   PyObject * doubles(std::uint32_t n)
   {
     npy_intp dims[1] = {static_cast<npy_intp>(n)};
-    if (n > 0) {
-      align(8);
-      if (pos_ > size_ || size_ - pos_ < 8 * static_cast<std::size_t>(n)) {
-        malformed(std::to_string(n) + " float64 at byte " + std::to_string(pos_) +
-                  " run past the end of " + std::to_string(size_) + " bytes");
-      }
-    }
+    const char * at = doubles_at(n);
     PyObject * arr = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
     if (arr == nullptr) {
       bp::throw_error_already_set();
     }
-    char * out = static_cast<char *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
+    double * out = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
     for (std::uint32_t i = 0; i < n; ++i) {
-      char value[8];
-      std::memcpy(value, data_ + pos_ + 8 * static_cast<std::size_t>(i), 8);
-      if (swap_) {
-        std::reverse(value, value + 8);
-      }
-      std::memcpy(out + 8 * static_cast<std::size_t>(i), value, 8);
+      out[i] = value(at, i);
     }
-    pos_ += 8 * static_cast<std::size_t>(n);
     return arr;
   }
 
@@ -226,6 +258,148 @@ inline bp::object base_state_from_cdr(const bp::object & raw)
   return bp::make_tuple(stamp_ns, frame_id, part(values, 0, 3), part(values, 3, 4),
                         part(values, 43, 6));
 }
+
+const char * const kBaseFields[3] = {"base_position", "base_quaternion_xyzw",
+                                     "base_twist_in_base"};
+const char * const kBaseReasons[4] = {"", "nan", "range", "quaternion"};
+
+// A new 1-D float64 array of the n values at `from`.
+inline bp::object array_of(const double * from, npy_intp n)
+{
+  npy_intp dims[1] = {n};
+  PyObject * arr = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
+  if (arr == nullptr) {
+    bp::throw_error_already_set();
+  }
+  std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)), from,
+              static_cast<std::size_t>(n) * sizeof(double));
+  return steal(arr);
+}
+
+// nav_msgs/Odometry read as base_state_from_cdr reads it, its pose and twist checked and made
+// (q_base, v_base) as state_from_ros makes them (base_state.hpp): (stamp [ns], frame_id,
+// q_base (7), v_base (6), None), or, for a state state_from_ros refuses, (stamp, frame_id,
+// the pose as read (7), the twist as read (6), (reason, field name, quaternion norm)).
+inline bp::object base_q_v_from_cdr(const bp::object & raw)
+{
+  const Bytes bytes(raw);
+  Reader r(bytes.data(), bytes.size());
+  const long long stamp_ns = r.stamp_ns();
+  const bp::object frame_id = steal(r.string());
+  steal(r.string());  // child_frame_id: the base frame, which the robot model names
+  const char * at = r.doubles_at(kOdometryDoubles);
+  double pose[7], twist[6], q_base[7], v_base[6];
+  for (std::size_t i = 0; i < 7; ++i) {
+    pose[i] = r.value(at, i);
+  }
+  for (std::size_t i = 0; i < 6; ++i) {
+    twist[i] = r.value(at, 43 + i);
+  }
+  const ffm_state::BaseVerdict verdict = ffm_state::base_q_v(pose, twist, q_base, v_base);
+  if (verdict.check != ffm_state::BaseCheck::kOk) {
+    return bp::make_tuple(stamp_ns, frame_id, array_of(pose, 7), array_of(twist, 6),
+                          bp::make_tuple(kBaseReasons[static_cast<int>(verdict.check)],
+                                         kBaseFields[verdict.field], verdict.norm));
+  }
+  return bp::make_tuple(stamp_ns, frame_id, array_of(q_base, 7), array_of(v_base, 6),
+                        bp::object());
+}
+
+// The arm's joints of sensor_msgs/JointState bytes in the robot's order, for messages whose
+// names are those of the last one JointStateReader (ffm_dynamics/runtime/inputs.py, the rule)
+// matched: remember() is told those names and the index it found. Any other message (other
+// names, lengths that do not match the names, bytes that do not decode) gives None, and the
+// Python side takes it the readable way, so that every refusal is made there.
+class JointStatePicker
+{
+public:
+  explicit JointStatePicker(int n) : n_(n) {}
+
+  // `names` (str, as a joint state's) and `index` (n positions in names, the robot's joints
+  // in model order).
+  void remember(const bp::object & names, const bp::object & index)
+  {
+    std::vector<std::string> kept;
+    const long count = bp::len(names);
+    for (long i = 0; i < count; ++i) {
+      Py_ssize_t size = 0;
+      const char * utf8 = PyUnicode_AsUTF8AndSize(bp::object(names[i]).ptr(), &size);
+      if (utf8 == nullptr) {
+        bp::throw_error_already_set();
+      }
+      kept.emplace_back(utf8, static_cast<std::size_t>(size));
+    }
+    std::vector<std::size_t> order;
+    if (bp::len(index) != n_) {
+      throw std::invalid_argument(std::to_string(n_) + " indices expected");
+    }
+    for (long i = 0; i < n_; ++i) {
+      const long k = bp::extract<long>(index[i])();
+      if (k < 0 || k >= count) {
+        throw std::invalid_argument("joint index out of range");
+      }
+      order.push_back(static_cast<std::size_t>(k));
+    }
+    names_ = std::move(kept);
+    index_ = std::move(order);
+    remembered_ = true;
+  }
+
+  // (stamp [ns], positions (n), velocities (n)) in model order, or None (see the class).
+  bp::object pick(const bp::object & raw)
+  {
+    if (!remembered_) {
+      return bp::object();
+    }
+    try {
+      const Bytes bytes(raw);
+      Reader r(bytes.data(), bytes.size());
+      const long long stamp_ns = r.stamp_ns();
+      steal(r.string());  // header.frame_id: decoded, as the Python reader refuses bad UTF-8
+      const std::uint32_t count = r.count();
+      if (count != names_.size()) {
+        return bp::object();
+      }
+      for (std::uint32_t i = 0; i < count; ++i) {
+        const auto name = r.string_bytes();
+        if (name.second != names_[i].size() ||
+            std::memcmp(name.first, names_[i].data(), name.second) != 0)
+        {
+          return bp::object();
+        }
+      }
+      const std::uint32_t positions = r.count();
+      const char * p = r.doubles_at(positions);
+      const std::uint32_t velocities = r.count();
+      const char * v = r.doubles_at(velocities);
+      r.doubles_at(r.count());  // effort: its length is part of a well-formed message
+      if (positions != count || velocities != count) {
+        return bp::object();
+      }
+      npy_intp dims[1] = {static_cast<npy_intp>(n_)};
+      const bp::object q = steal(PyArray_SimpleNew(1, dims, NPY_DOUBLE));
+      const bp::object qd = steal(PyArray_SimpleNew(1, dims, NPY_DOUBLE));
+      double * q_out =
+        static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(q.ptr())));
+      double * qd_out =
+        static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(qd.ptr())));
+      for (int i = 0; i < n_; ++i) {
+        q_out[i] = r.value(p, index_[i]);
+        qd_out[i] = r.value(v, index_[i]);
+      }
+      return bp::make_tuple(stamp_ns, q, qd);
+    } catch (const bp::error_already_set &) {
+      PyErr_Clear();  // the readable way refuses it with its reason
+      return bp::object();
+    }
+  }
+
+private:
+  long n_;
+  bool remembered_ = false;
+  std::vector<std::string> names_;
+  std::vector<std::size_t> index_;
+};
 
 }  // namespace ffm_cdr
 

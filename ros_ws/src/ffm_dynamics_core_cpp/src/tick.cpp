@@ -430,8 +430,15 @@ public:
     const Eigen::Map<const VectorXd> v(
       static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(v_obj.ptr()))),
       nv_);
+    return within_limits(q, v);
+  }
+
+  // valid_as_is's check of the values.
+  template <typename Q, typename V>
+  static bool within_limits(const Q & q, const V & v)
+  {
     const double squared = q.squaredNorm() + v.squaredNorm();
-    const double unit = q.segment<4>(3).squaredNorm() - 1.0;
+    const double unit = q.template segment<4>(3).squaredNorm() - 1.0;
     return squared <= 0.5 * kMaxSquared && std::abs(unit) <= 0.5 * kUnitNorm2Slack;
   }
 
@@ -496,7 +503,47 @@ public:
     bp::object q_keep, v_keep;
     const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
     const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
+    return tick_cdr(q, v, stamp_ns, world_frame, reduced);
+  }
 
+  // step_cdr() at q = (q_base (7), q_arm (n)), v = (v_base (6), v_arm (n)), put together here
+  // rather than by two concatenations in Python, when the four are float64 vectors of those
+  // sizes and valid_as_is would pass q and v; else None (the caller then validates their
+  // concatenation).
+  bp::object step_cdr_parts_if_valid(const bp::object & q_base, const bp::object & v_base,
+                                     const bp::object & q_arm, const bp::object & v_arm,
+                                     long long stamp_ns, const std::string & world_frame,
+                                     bool reduced)
+  {
+    if (joint_names_.size() != static_cast<std::size_t>(n_)) {
+      throw std::logic_error("set_output_names before step_cdr");
+    }
+    if (!plain_vector(q_base.ptr(), 7) || !plain_vector(v_base.ptr(), 6) ||
+        !plain_vector(q_arm.ptr(), n_) || !plain_vector(v_arm.ptr(), n_))
+    {
+      return bp::object();
+    }
+    const auto data = [](const bp::object & obj) {
+      return static_cast<const double *>(
+        PyArray_DATA(reinterpret_cast<PyArrayObject *>(obj.ptr())));
+    };
+    q_parts_.resize(model_.nq);
+    v_parts_.resize(nv_);
+    q_parts_.head<7>() = Eigen::Map<const Eigen::Matrix<double, 7, 1>>(data(q_base));
+    q_parts_.tail(n_) = Eigen::Map<const VectorXd>(data(q_arm), n_);
+    v_parts_.head<6>() = Eigen::Map<const Eigen::Matrix<double, 6, 1>>(data(v_base));
+    v_parts_.tail(n_) = Eigen::Map<const VectorXd>(data(v_arm), n_);
+    if (!within_limits(q_parts_, v_parts_)) {
+      return bp::object();
+    }
+    return tick_cdr(q_parts_, v_parts_, stamp_ns, world_frame, reduced);
+  }
+
+  // The body of step_cdr at validated q, v.
+  template <typename Q, typename V>
+  bp::object tick_cdr(const Q & q, const V & v, long long stamp_ns,
+                      const std::string & world_frame, bool reduced)
+  {
     const bool frozen = run_stages(q, v);
 
     if (!outputs_laid_out_) {
@@ -1238,6 +1285,7 @@ private:
     }
   }
 
+  VectorXd q_parts_, v_parts_;  // step_cdr_parts_if_valid's q and v
   pinocchio::Model model_;
   pinocchio::Data data_;
   std::vector<pinocchio::FrameIndex> fids_;
@@ -1292,6 +1340,23 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
   bp::def("base_state_from_cdr", &ffm_cdr::base_state_from_cdr, bp::args("raw"),
           "A nav_msgs/Odometry's CDR bytes as (stamp_ns, frame_id, position, quaternion, "
           "twist); ValueError if they do not decode (as ffm_dynamics.runtime.cdr).");
+  bp::def("base_q_v_from_cdr", &ffm_cdr::base_q_v_from_cdr, bp::args("raw"),
+          "A nav_msgs/Odometry's CDR bytes as (stamp_ns, frame_id, q_base, v_base, None), "
+          "checked and normalised as state_from_ros does; for a state it refuses, (stamp_ns, "
+          "frame_id, pose, twist, (reason, field, quaternion norm)); ValueError if they do "
+          "not decode.");
+  bp::class_<ffm_cdr::JointStatePicker, boost::noncopyable>(
+    "JointStatePicker",
+    "The n arm joints of sensor_msgs/JointState CDR bytes in model order, for the names "
+    "JointStateReader last matched (remember); None for any other message.",
+    bp::init<int>(bp::args("self", "n")))
+    .def("remember", &ffm_cdr::JointStatePicker::remember, bp::args("self", "names", "index"),
+         "The names of the joint states to pick from and the message position of each arm "
+         "joint, in model order.")
+    .def("pick", &ffm_cdr::JointStatePicker::pick, bp::args("self", "raw"),
+         "(stamp_ns, positions, velocities) in model order, or None.");
+  bp::scope().attr("MAX_ABS_VALUE") = ffm_state::kMaxAbsValue;
+  bp::scope().attr("QUATERNION_NORM_TOLERANCE") = ffm_state::kQuaternionNormTolerance;
   bp::scope().attr("MAX_SQUARED") = kMaxSquared;
   bp::scope().attr("UNIT_NORM2_SLACK") = kUnitNorm2Slack;
   bp::class_<CompiledTick, boost::noncopyable>(
@@ -1322,6 +1387,11 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
     .def("step_cdr_if_valid", &CompiledTick::step_cdr_if_valid,
          bp::args("self", "q", "v", "stamp_ns", "world_frame", "reduced"),
          "step_cdr(q, v, ...) if validate_state would pass q and v unchanged, else None.")
+    .def("step_cdr_parts_if_valid", &CompiledTick::step_cdr_parts_if_valid,
+         bp::args("self", "q_base", "v_base", "q_arm", "v_arm", "stamp_ns", "world_frame",
+                  "reduced"),
+         "step_cdr at q = (q_base, q_arm), v = (v_base, v_arm) if the four are float64 vectors "
+         "of sizes 7, 6, n, n and validate_state would pass q and v unchanged, else None.")
     .def("last_tick_fields", &CompiledTick::last_tick_fields, bp::args("self"),
          "The dict of Tick's fields of the last step_cdr, right after it succeeded.");
 }

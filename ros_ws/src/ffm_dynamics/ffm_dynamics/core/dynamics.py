@@ -8,6 +8,7 @@ formulas and edge cases are those of the NumPy reference
 (``docs/theory.md`` gives the mathematics) and which the tests compare it with.
 """
 
+import numpy as np
 import pinocchio  # noqa: F401  (registers pinocchio.Model with Boost.Python before the tick)
 from numpy.typing import ArrayLike
 
@@ -58,6 +59,7 @@ class DynamicsCore:
         plain = not robot.continuous_joints
         self._step_if_valid = self._tick.step_if_valid if plain else None
         self._step_cdr_if_valid = self._tick.step_cdr_if_valid if plain else None
+        self._step_cdr_parts_if_valid = self._tick.step_cdr_parts_if_valid if plain else None
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -120,6 +122,26 @@ class DynamicsCore:
         outputs = TickCdr(*written)
         self._last_cdr = True
         return outputs
+
+    def step_cdr_parts(self, q_base: ArrayLike, v_base: ArrayLike, q_arm: ArrayLike,
+                       v_arm: ArrayLike, stamp_ns: int, world_frame: str, *,
+                       reduced_dynamics: bool = True) -> TickCdr:
+        """:meth:`step_cdr` at ``q = (q_base, q_arm)``, ``v = (v_base, v_arm)``: ``q_base`` (7)
+        base position [m] and quaternion xyzw (world), ``v_base`` (6) the base twist in the
+        base frame [m/s, rad/s], ``q_arm``, ``v_arm`` (n) in model order. The compiled tick
+        puts them together when they are float64 vectors that :meth:`step` would take as they
+        are; otherwise their concatenation goes through :meth:`step_cdr`. Raises as
+        :meth:`step`."""
+        self._last_cdr = False
+        written = None if self._step_cdr_parts_if_valid is None else (
+            self._step_cdr_parts_if_valid(q_base, v_base, q_arm, v_arm, stamp_ns, world_frame,
+                                          reduced_dynamics))
+        if written is None:
+            return self.step_cdr(np.concatenate((q_base, q_arm)),
+                                 np.concatenate((v_base, v_arm)), stamp_ns, world_frame,
+                                 reduced_dynamics=reduced_dynamics)
+        self._last_cdr = True
+        return TickCdr(*written)
 
     def last_tick(self) -> Tick | None:
         """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have

@@ -9,7 +9,9 @@ Conventions (REP 103, SI units):
   **both in the base frame** (the twist of ``nav_msgs/Odometry`` with child frame = base),
   then arm joint velocities [rad/s or m/s].
 
-A quaternion whose norm is within ``QUATERNION_NORM_TOLERANCE`` of 1 is normalised (by
+A quaternion whose norm is within ``QUATERNION_NORM_TOLERANCE`` of 1 is normalised (its
+squared norm, for ``state_from_ros``, summed as ``((x x + y y) + z z) + w w``, so that the
+compiled base reader rounds it alike; by
 ``validate_state`` only when its squared norm is more than 4 ulps off 1: closer than that,
 dividing by the rounded norm moves nothing but rounding); beyond it (or zero) the state is
 rejected. The tolerance, 1e-3, covers float32 serialisation (~1e-7)
@@ -26,7 +28,8 @@ from numpy.typing import ArrayLike
 
 from .errors import InvalidStateError
 
-__all__ = ['MAX_ABS_VALUE', 'QUATERNION_NORM_TOLERANCE', 'state_from_ros', 'validate_state']
+__all__ = ['MAX_ABS_VALUE', 'QUATERNION_NORM_TOLERANCE', 'base_state_refusal', 'state_from_ros',
+           'validate_state']
 
 QUATERNION_NORM_TOLERANCE = 1e-3
 MAX_ABS_VALUE = 1e100
@@ -54,22 +57,50 @@ def _vector(name, value, size=None):
     return arr
 
 
+def _refusal(reason, name, arr, norm=0.0):
+    """The :class:`InvalidStateError` of a field ``name`` (values ``arr``, for a quaternion its
+    ``norm``) refused for ``reason``."""
+    if reason == 'nan':
+        return InvalidStateError('nan', f'{name} contains NaN or Inf: {arr.tolist()}')
+    if reason == 'range':
+        return InvalidStateError('range', f'{name} has an entry beyond {MAX_ABS_VALUE:g}')
+    return InvalidStateError('quaternion', f'{name} has norm {norm:.6g}; must be within '
+                             f'{QUATERNION_NORM_TOLERANCE:g} of 1')
+
+
 def _check_values(name, arr):
     """Raise on a non-finite or oversized entry of ``arr``."""
     if not np.isfinite(arr).all():
-        raise InvalidStateError('nan', f'{name} contains NaN or Inf: {arr.tolist()}')
+        raise _refusal('nan', name, arr)
     if np.abs(arr).max(initial=0.0) > MAX_ABS_VALUE:
-        raise InvalidStateError('range', f'{name} has an entry beyond {MAX_ABS_VALUE:g}')
+        raise _refusal('range', name, arr)
 
 
 def _unit_quaternion(quat, name, norm2):
     """Normalise ``quat`` (of squared norm ``norm2``) in place if near unit norm, else raise."""
     norm = math.sqrt(norm2)
     if abs(norm - 1.0) > QUATERNION_NORM_TOLERANCE:
-        raise InvalidStateError(
-            'quaternion', f'{name} has norm {norm:.6g}; must be within '
-            f'{QUATERNION_NORM_TOLERANCE:g} of 1')
+        raise _refusal('quaternion', name, quat, norm)
     quat /= norm
+
+
+def _squared_norm(quat):
+    """``((x x + y y) + z z) + w w`` of the (4,) ``quat``, in Python floats: an order of
+    summation (and no fused multiply-add) the compiled base reader keeps too, where NumPy's
+    dot product leaves the order to the BLAS."""
+    x, y, z, w = quat.tolist()
+    return x * x + y * y + z * z + w * w
+
+
+def base_state_refusal(reason: str, field: str, norm: float, pose: np.ndarray,
+                       twist: np.ndarray) -> InvalidStateError:
+    """The error :func:`state_from_ros` raises for a base state refused for ``reason`` on
+    ``field`` (one of its argument names; ``norm`` the quaternion's norm), as the compiled
+    base reader (:func:`ffm_dynamics.runtime.cdr.compiled_base_q_v_from_cdr`) finds it:
+    ``pose`` (7) position [m] and quaternion xyzw, ``twist`` (6) [m/s, rad/s] as read."""
+    values = {'base_position': pose[0:3], 'base_quaternion_xyzw': pose[3:7],
+              'base_twist_in_base': twist}
+    return _refusal(reason, field, values[field], norm)
 
 
 def state_from_ros(base_position: ArrayLike, base_quaternion_xyzw: ArrayLike,
@@ -97,7 +128,7 @@ def state_from_ros(base_position: ArrayLike, base_quaternion_xyzw: ArrayLike,
     if not _within_range(q, v):
         for name, arr in fields.items():
             _check_values(name, arr)
-    _unit_quaternion(q[3:7], 'base_quaternion_xyzw', float(quat.dot(quat)))
+    _unit_quaternion(q[3:7], 'base_quaternion_xyzw', _squared_norm(quat))
     return q, v
 
 

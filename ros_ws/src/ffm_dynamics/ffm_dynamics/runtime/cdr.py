@@ -20,13 +20,17 @@ import struct
 
 import numpy as np
 
+from ffm_dynamics.core.state import base_state_refusal
+from ffm_dynamics_core_cpp import JointStatePicker
+from ffm_dynamics_core_cpp import base_q_v_from_cdr as _compiled_base_q_v
 from ffm_dynamics_core_cpp import base_state_from_cdr as _compiled_base_state
 from ffm_dynamics_core_cpp import joint_state_from_cdr as _compiled_joint_state
 
-from .inputs import BaseStateInput, InputError, JointStateInput
+from .inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
 
-__all__ = ['base_state_from_cdr', 'compiled_base_state_from_cdr',
-           'compiled_joint_state_from_cdr', 'joint_state_from_cdr', 'stamp_ns_from_cdr']
+__all__ = ['CompiledJointStateReader', 'base_state_from_cdr', 'compiled_base_q_v_from_cdr',
+           'compiled_base_state_from_cdr', 'compiled_joint_state_from_cdr',
+           'joint_state_from_cdr', 'stamp_ns_from_cdr']
 
 # The readers of each byte order, by encapsulation id: (uint32, stamp (int32, uint32), float64).
 _FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 'iI'),
@@ -139,3 +143,53 @@ def compiled_base_state_from_cdr(raw: bytes) -> BaseStateInput:
         return BaseStateInput(*_compiled_base_state(raw))
     except ValueError as exc:
         raise _malformed('base_state', raw, exc) from None
+
+
+def compiled_base_q_v_from_cdr(raw: bytes) -> tuple[int, str, np.ndarray, np.ndarray]:
+    """A ``nav_msgs/Odometry``'s CDR bytes as ``(stamp [ns], frame_id, q_base, v_base)``,
+    read and checked in the compiled module: what :func:`base_state_from_cdr` then
+    :func:`~ffm_dynamics.core.state_from_ros` make of them (q_base (7): position [m] and the
+    quaternion xyzw normalised, in ``frame_id``; v_base (6): the twist in the base frame
+    [m/s, rad/s]), bit for bit, or the same refusal: ``InputError`` if the bytes are bad,
+    :class:`~ffm_dynamics.core.InvalidStateError` (the same reason and message) if the
+    state is."""
+    try:
+        stamp_ns, frame_id, q_base, v_base, refusal = _compiled_base_q_v(raw)
+    except ValueError as exc:
+        raise _malformed('base_state', raw, exc) from None
+    if refusal is not None:
+        raise base_state_refusal(*refusal, q_base, v_base)
+    return stamp_ns, frame_id, q_base, v_base
+
+
+class CompiledJointStateReader:
+    """``sensor_msgs/JointState`` CDR bytes straight to the arm's joints in model order.
+
+    ``reader`` (the session's :class:`~ffm_dynamics.runtime.inputs.JointStateReader`) holds
+    the rule: which message entries are the robot's joints. Once it has matched a list of
+    names, the compiled module picks the joints of each message with those very names
+    (``JointStatePicker``), without making the names' strings or an index array; any other
+    message is read by :func:`compiled_joint_state_from_cdr` and matched by ``reader``.
+    """
+
+    def __init__(self, reader: JointStateReader):
+        self.reader = reader
+        self._pick = (picker := JointStatePicker(len(reader.joint_names))).pick
+        self._remember = picker.remember
+
+    def read(self, raw: bytes) -> JointStateInput:
+        """The joint state of ``raw``: its ``name`` the reader's ``joint_names`` (the very
+        tuple, which :meth:`JointStateReader.read` takes as in model order) and its arrays
+        in that order, when the reader matches its names; else as
+        :func:`compiled_joint_state_from_cdr` reads it (the reader refuses it when the
+        pairing asks, as any joint state). Raises ``InputError`` if the bytes are bad."""
+        picked = self._pick(raw)
+        if picked is not None:
+            return JointStateInput(picked[0], self.reader.joint_names, picked[1], picked[2])
+        joints = compiled_joint_state_from_cdr(raw)
+        try:
+            positions, velocities = self.reader.read(joints)
+        except InputError:
+            return joints
+        self._remember(joints.name, self.reader.index_for(joints.name).tolist())
+        return JointStateInput(joints.stamp_ns, self.reader.joint_names, positions, velocities)

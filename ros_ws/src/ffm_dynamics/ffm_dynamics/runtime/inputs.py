@@ -63,7 +63,9 @@ class JointStateReader:
         self._names = None
         self._index = None
 
-    def _index_for(self, names):
+    def index_for(self, names: tuple) -> np.ndarray:
+        """The position in ``names`` of each of :attr:`joint_names`; raises
+        :class:`InputError` when one is missing or a name repeats."""
         if names != self._names:
             lookup = {name: i for i, name in enumerate(names)}
             missing = [name for name in self.joint_names if name not in lookup]
@@ -90,5 +92,8 @@ class JointStateReader:
                 'joint_state_shape',
                 f'joint_states has {count} names, {len(joints.position)} positions and '
                 f'{len(joints.velocity)} velocities; position and velocity must match name')
-        index = self._index_for(joints.name)
+        if joints.name is self.joint_names:
+            # Already picked in model order (runtime.cdr.CompiledJointStateReader).
+            return joints.position, joints.velocity
+        index = self.index_for(joints.name)
         return joints.position[index], joints.velocity[index]

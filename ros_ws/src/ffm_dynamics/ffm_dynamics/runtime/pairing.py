@@ -78,8 +78,14 @@ class InputPairing:
         is kept all the same). Raises :class:`InvalidStateError` for an unusable one, which
         is not kept.
         """
-        stamp_ns = base.stamp_ns
-        q, v = state_from_ros(base.position, base.quaternion, base.twist, (), ())
+        return self.keep_base(base.stamp_ns, *state_from_ros(base.position, base.quaternion,
+                                                             base.twist, (), ()))
+
+    def keep_base(self, stamp_ns: int, q: np.ndarray, v: np.ndarray):
+        """:meth:`accept_base` for a base state stamped ``stamp_ns`` [ns] whose ``q_base``
+        (7) and ``v_base`` (6) are those :func:`~ffm_dynamics.core.state_from_ros` made of it
+        (the compiled base reader's, :func:`ffm_dynamics.runtime.cdr.compiled_base_q_v_from_cdr`);
+        returns as :meth:`accept_base`."""
         notice = None
         if self.bases and stamp_ns < self.bases[-1][0]:
             notice = InputError('stamp_backwards', 'base_state stamp went back from '
@@ -95,11 +101,18 @@ class InputPairing:
     def state(self, joints: JointStateInput) -> tuple[np.ndarray, np.ndarray]:
         """The ``(q, v)`` of a joint state and the base state paired with it (rules 1 to 5),
         for the core to step on (rule 6)."""
+        q_base, v_base, positions, velocities = self.parts(joints)
+        # The base part was validated when accepted; the core's step validates the whole.
+        return np.concatenate((q_base, positions)), np.concatenate((v_base, velocities))
+
+    def parts(self, joints: JointStateInput) -> tuple[np.ndarray, ...]:
+        """:meth:`state` in its parts, ``(q_base (7), v_base (6), positions (n), velocities
+        (n))``, for a core that puts them together itself
+        (:meth:`~ffm_dynamics.core.DynamicsCore.step_cdr_parts`)."""
         positions, velocities = self.reader.read(joints)
         self.tick_positions = positions
         q_base, v_base = self.tick_base = self._base_for(joints.stamp_ns)
-        # The base part was validated when accepted; the core's step validates the whole.
-        return np.concatenate((q_base, positions)), np.concatenate((v_base, velocities))
+        return q_base, v_base, positions, velocities
 
     def _base_for(self, stamp_ns):
         """``(q_base, v_base)`` to pair with a joint state stamped ``stamp_ns``; refuse one

@@ -39,9 +39,9 @@ from ffm_dynamics.core import InvalidStateError, Tick
 from ffm_dynamics.core.tick import TickCdr
 
 from .cdr import (
+    CompiledJointStateReader,
     base_state_from_cdr,
-    compiled_base_state_from_cdr,
-    compiled_joint_state_from_cdr,
+    compiled_base_q_v_from_cdr,
     joint_state_from_cdr,
 )
 from .health import Health
@@ -123,7 +123,7 @@ class Session:
     rebuilt); by default they start afresh at ``start_ns``.
     ``compiled``: the node's path, the heavy parts in the compiled module: inputs read by the
     compiled readers of :mod:`ffm_dynamics.runtime.cdr`, each tick stepped by
-    :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`, so that a :class:`Served` carries the
+    :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr_parts`, so that a :class:`Served` carries the
     outputs as CDR bytes (``outputs``) and no ``tick``; the rules, counters and outcomes are
     the same either way (``tests/bag/test_compiled_session.py``).
     """
@@ -146,10 +146,12 @@ class Session:
         self._pair_wait_ns = round(pair_wait * 1e9)
         self._pending = None
         """``(JointStateInput, Pending)`` of the joint state held, or None."""
-        self._step_cdr = core.step_cdr if compiled else None
-        self._joint_state_from_cdr, self._base_state_from_cdr = (
-            (compiled_joint_state_from_cdr, compiled_base_state_from_cdr) if compiled else
-            (joint_state_from_cdr, base_state_from_cdr))
+        self._step_cdr_parts = core.step_cdr_parts if compiled else None
+        # The compiled path reads a base state's bytes straight to its checked (q_base,
+        # v_base), and a joint state's to the arm joints in model order.
+        self._base_q_v_from_cdr = compiled_base_q_v_from_cdr if compiled else None
+        self._joint_state_from_cdr = (CompiledJointStateReader(self.pairing.reader).read
+                                      if compiled else joint_state_from_cdr)
 
     @property
     def pending(self) -> Pending | None:
@@ -169,16 +171,21 @@ class Session:
         """
         self.health.received('base_state')
         try:
-            base = message if isinstance(message, BaseStateInput) else self._base_state_from_cdr(
-                message)
-            notice = self.pairing.accept_base(base)
+            if isinstance(message, BaseStateInput):
+                frame_id, notice = message.frame_id, self.pairing.accept_base(message)
+            elif self._base_q_v_from_cdr is not None:
+                stamp_ns, frame_id, q_base, v_base = self._base_q_v_from_cdr(message)
+                notice = self.pairing.keep_base(stamp_ns, q_base, v_base)
+            else:
+                base = base_state_from_cdr(message)
+                frame_id, notice = base.frame_id, self.pairing.accept_base(base)
         except InputError as exc:
             return self._reject(exc.reason, str(exc))
         except InvalidStateError as exc:
             return self._reject(f'base_state_{exc.reason}', str(exc))
         self.health.waiting_for = ''
-        if base.frame_id:
-            self.world_frame = base.frame_id
+        if frame_id:
+            self.world_frame = frame_id
         if notice is not None:
             return self._reject(notice.reason, str(notice))
         if self._pending is not None and not self.pairing.behind(self._pending[1].stamp_ns):
@@ -255,12 +262,11 @@ class Session:
         due = self._decimation_count + 1 >= self.decimation
         outputs = None
         try:
-            if self._step_cdr is None:
+            if self._step_cdr_parts is None:
                 tick = self.pairing.tick(joints)
             else:
-                q, v = self.pairing.state(joints)
-                outputs = self._step_cdr(q, v, joints.stamp_ns, self.world_frame,
-                                         reduced_dynamics=due)
+                outputs = self._step_cdr_parts(*self.pairing.parts(joints), joints.stamp_ns,
+                                               self.world_frame, reduced_dynamics=due)
                 tick = None
         except InputError as exc:
             if exc.reason != 'no_base_state':
