@@ -4,10 +4,11 @@ the three serialized outputs out, with no DDS, against the compiled floor of the
 
 The node's own path, as ``config/ffm_dynamics.yaml`` builds it (panda on a 100 kg bus): a base
 state and a joint state per tick, as the simulator sends them at 1 kHz, each as the CDR bytes
-a raw subscription takes, read by the compiled readers (:mod:`ffm_dynamics.runtime.cdr`),
-paired, validated, stepped and written as CDR bytes by the compiled tick
+a raw subscription takes, read by the compiled readers (:mod:`ffm_dynamics.runtime.cdr`: the
+base state checked to its ``(q_base, v_base)``, the arm joints picked in model order), paired,
+stepped and written as CDR bytes by the compiled tick
 (:class:`~ffm_dynamics.runtime.session.Session` with ``compiled``,
-:meth:`~ffm_dynamics.core.DynamicsCore.step_cdr`). Beside it, in the same loop on the same
+:meth:`~ffm_dynamics.core.DynamicsCore.step_cdr_parts`). Beside it, in the same loop on the same
 inputs: the library's path (the Python readers, the ``Tick`` of ``DynamicsCore.step``, written
 by :class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, as ``ffm-analyze`` runs), and the
 compiled floor (``CompiledTick.unavoidable``: the Pinocchio calls and the two SVDs of a tick,
@@ -31,12 +32,13 @@ from ffm_dynamics.core import Tier
 from ffm_dynamics.ros.stamps import stamp_from_ns
 from ffm_dynamics.ros.state_messages import joint_state_msg, odometry_msg
 from ffm_dynamics.runtime.cdr import (
+    CompiledJointStateReader,
     base_state_from_cdr,
-    compiled_base_state_from_cdr,
-    compiled_joint_state_from_cdr,
+    compiled_base_q_v_from_cdr,
     joint_state_from_cdr,
 )
 from ffm_dynamics.runtime.cdr_out import OutputWriter
+from ffm_dynamics.runtime.inputs import JointStateReader
 from ffm_dynamics.runtime.session import Served, Session
 from ffm_dynamics_core_cpp import CompiledTick
 
@@ -74,7 +76,8 @@ def inputs(robot, count):
 
 
 class TimedCore:
-    """The core, its ``step`` and ``step_cdr`` timed: the session's own share is the rest."""
+    """The core, its ``step`` and ``step_cdr_parts`` timed: the session's own share is the
+    rest."""
 
     def __init__(self, core):
         self.core = core
@@ -87,13 +90,6 @@ class TimedCore:
         tick = self.core.step(q, v)
         self.step_ns = time.perf_counter_ns() - start
         return tick
-
-    def step_cdr(self, q, v, stamp_ns, world_frame, **kwargs):
-        """``core.step_cdr(...)``, its duration kept in :attr:`step_ns`."""
-        start = time.perf_counter_ns()
-        outputs = self.core.step_cdr(q, v, stamp_ns, world_frame, **kwargs)
-        self.step_ns = time.perf_counter_ns() - start
-        return outputs
 
     def step_cdr_parts(self, *args, **kwargs):
         """``core.step_cdr_parts(...)``, its duration kept in :attr:`step_ns`."""
@@ -125,15 +121,16 @@ PARTS = ('node', 'decode_compiled', 'step_cdr', 'decode', 'pair_step', 'step', '
 def measure(robot, params, cores, pairs, rounds):
     """Per-joint-state timings [us] of each part of :data:`PARTS`, over ``rounds`` passes
     over ``pairs``: the node's path (``node``: the two inputs' bytes to a session, three
-    outputs' bytes out; of it, ``step_cdr`` and, timed apart on the same bytes, the compiled
-    readers' ``decode_compiled``), the library's (``decode`` by the Python readers, then
-    ``pair_step``, of which ``step``, then ``write``) and the compiled ``floor``, interleaved
-    input by input."""
+    outputs' bytes out; of it, ``step_cdr`` (``DynamicsCore.step_cdr_parts``) and, timed
+    apart on the same bytes, the compiled readers' ``decode_compiled``), the library's
+    (``decode`` by the Python readers, then ``pair_step``, of which ``step``, then
+    ``write``) and the compiled ``floor``, interleaved input by input."""
     node_core, library_core = (TimedCore(core) for core in cores)
     writer = OutputWriter(robot.joint_names, robot.base_frame)
     floor = CompiledTick(robot.model, tuple(robot.ee_frame_ids), tuple(Tier))
     states = floor_states(robot, pairs)
     floor.step(*states[0])  # the matrices its floor's SVDs take
+    read_joint_state = CompiledJointStateReader(JointStateReader(robot.joint_names)).read
     timings = {part: [] for part in PARTS}
     clock = time.perf_counter_ns
     for _ in range(rounds):
@@ -150,8 +147,8 @@ def measure(robot, params, cores, pairs, rounds):
             t1 = clock()
             assert isinstance(served, Served) and served.outputs.reduced_dynamics, served
             step_cdr_ns = node_core.step_ns
-            compiled_base_state_from_cdr(base_raw)
-            compiled_joint_state_from_cdr(joint_raw)
+            compiled_base_q_v_from_cdr(base_raw)
+            read_joint_state(joint_raw)
             t2 = clock()
             base = base_state_from_cdr(base_raw)
             joints = joint_state_from_cdr(joint_raw)
@@ -204,7 +201,7 @@ def main(argv=None):
     print(f'{"":<52}{"median [us]":>12}')
     rows = (('node: bytes in, 3 outputs out (Session, compiled)', med['node']),
             ('  of which decode (compiled readers, apart)', med['decode_compiled']),
-            ('  of which DynamicsCore.step_cdr', med['step_cdr']),
+            ('  of which DynamicsCore.step_cdr_parts', med['step_cdr']),
             ('library: decode (Python readers)', med['decode']),
             ('library: pair + step (Session, Tick)', med['pair_step']),
             ('  of which DynamicsCore.step', med['step']),

@@ -6,8 +6,10 @@ served tick, the same reason for every refusal, the same counters at the end.
 
 Fuzzing, on a seeded share of the messages: truncated buffers, random bytes flipped, a NaN
 written over a random float64 slot, and, through rclpy's messages, a joint renamed or dropped,
-a quaternion off unit norm, a position beyond 1e100, a NaN velocity, and a stamp from the past
-(which resets both cores). Decimation 2 makes ``reduced_dynamics`` due on every other tick.
+a quaternion off unit norm or within a few ulps of the tolerance, a position beyond 1e100 or
+on it, a NaN velocity, and a stamp from the past (which resets both cores). A refusal's
+message is compared too, but for bytes that do not decode. Decimation 2 makes
+``reduced_dynamics`` due on every other tick.
 """
 
 import math
@@ -21,6 +23,7 @@ from rosbags.rosbag2 import Reader
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics.bag.params_file import load_dynamics
+from ffm_dynamics.core.state import MAX_ABS_VALUE, QUATERNION_NORM_TOLERANCE
 from ffm_dynamics.runtime.cdr_out import OutputWriter
 from ffm_dynamics.runtime.session import Rejected, Served, Session, Waiting
 
@@ -54,14 +57,23 @@ def _edited(topic, raw, rng):
         msg.name = names
     else:
         o = msg.pose.pose.orientation
+        fault = rng.integers(6)
         if fault == 0:
             o.x, o.y, o.z, o.w = 1.5 * o.x, 1.5 * o.y, 1.5 * o.z, 1.5 * o.w
         elif fault == 1:
             o.x = o.y = o.z = o.w = 0.0
         elif fault == 2:
             msg.twist.twist.angular.z = math.inf
-        else:
+        elif fault == 3:
             msg.pose.pose.position.x = -1e101
+        elif fault == 4:
+            # A norm within a few ulps of the tolerance, either side: normalised or refused.
+            edge = 1.0 + rng.choice([-1.0, 1.0]) * QUATERNION_NORM_TOLERANCE
+            scale = edge * (1.0 + 1e-15 * rng.uniform(-8.0, 8.0))
+            o.x, o.y, o.z, o.w = scale * o.x, scale * o.y, scale * o.z, scale * o.w
+        else:
+            msg.pose.pose.position.y = rng.choice([MAX_ABS_VALUE, np.nextafter(MAX_ABS_VALUE,
+                                                                             math.inf)])
     return serialize_message(msg)
 
 
@@ -114,9 +126,13 @@ def _serve(inputs, compiled: bool):
                            writer.reduced_dynamics(tick, stamp_ns, outcome.world_frame,
                                                    outcome.q_base, outcome.v_base)
                            if outcome.reduced_dynamics else None)
-            outcomes.append(('served', outcome.stamp_ns, outcome.world_frame, *written))
+            state = (outcome.q_base.tobytes(), outcome.v_base.tobytes(),
+                     outcome.q_arm.tobytes())
+            outcomes.append(('served', outcome.stamp_ns, outcome.world_frame, *state, *written))
         elif isinstance(outcome, Rejected):
-            outcomes.append(('rejected', outcome.reason))
+            # The compiled readers' words for bytes that do not decode are their own.
+            detail = '' if outcome.reason.endswith('_malformed') else outcome.detail
+            outcomes.append(('rejected', outcome.reason, detail))
         elif isinstance(outcome, Waiting):
             outcomes.append(('waiting', outcome.first))
         else:
@@ -147,6 +163,7 @@ def test_fuzzed_inputs_are_served_and_refused_alike(seed):
     reasons = {o[1] for o in outcomes if o and o[0] == 'rejected'}
     # The faults reach each rule: decoding, names, NaN, range, quaternion, time.
     for reason in ('joint_state_malformed', 'base_state_malformed', 'joint_state_missing_joint',
-                   'joint_state_nan', 'base_state_quaternion', 'stamp_backwards'):
+                   'joint_state_nan', 'base_state_nan', 'base_state_range',
+                   'base_state_quaternion', 'stamp_backwards'):
         assert reason in reasons, (reason, sorted(reasons))
     assert sum(o is not None and o[0] == 'served' for o in outcomes) > 500

@@ -120,3 +120,36 @@ def test_step_cdr_refuses_a_state_as_step_does_and_then_has_no_last_tick(core):
     core.step_cdr(q, v, 0, 'world')
     core.set_thresholds(sigma_c2=0.05)
     assert core.last_tick() is None
+
+
+@pytest.mark.parametrize('name', ROBOTS)
+def test_step_cdr_parts_writes_the_bytes_of_step_cdr(name):
+    """``step_cdr_parts`` (q and v put together by the compiled tick) against ``step_cdr`` of
+    their concatenation, on two cores taking the same states: float64 parts as the session
+    gives them, and parts it puts together the readable way (lists, a quaternion off unit
+    norm that validation normalises); a NaN refused by both for the same reason."""
+    robot = load_robot(name)
+    thresholds = SUGGESTED_THRESHOLDS.get(name, SUGGESTED_THRESHOLDS['panda'])
+    whole, parts = DynamicsCore(robot, **thresholds), DynamicsCore(robot, **thresholds)
+    rng = np.random.default_rng(31)
+    for k, (q, v) in enumerate(_states(robot, rng)):
+        if k % 5 == 1:
+            q[3:7] *= 1.0 + 5e-4
+        split = (q[:7], v[:6], q[7:], v[6:])
+        if k % 5 == 2:
+            split = tuple(part.tolist() for part in split)
+        stamp_ns, world, reduced = k * 1_000_000, FRAMES[k % len(FRAMES)], k % 3 != 0
+        a = whole.step_cdr(q, v, stamp_ns, world, reduced_dynamics=reduced)
+        b = parts.step_cdr_parts(*split, stamp_ns, world, reduced_dynamics=reduced)
+        assert (b.conditioning, b.self_motion, b.reduced_dynamics, b.tier, b.sigma_g) == (
+            a.conditioning, a.self_motion, a.reduced_dynamics, a.tier, a.sigma_g), (name, k)
+        if k % 11 == 0:
+            _assert_ticks_equal(whole.last_tick(), parts.last_tick())
+    q_arm = q[7:].copy()
+    q_arm[0] = np.nan
+    for step in (lambda: whole.step_cdr(np.concatenate((q[:7], q_arm)), v, 0, 'world'),
+                 lambda: parts.step_cdr_parts(q[:7], v[:6], q_arm, v[6:], 0, 'world')):
+        with pytest.raises(InvalidStateError) as info:
+            step()
+        assert info.value.reason == 'nan'
+    assert parts.last_tick() is None
