@@ -23,7 +23,9 @@ class InputError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class JointStateInput:
-    """What the node uses of a ``sensor_msgs/JointState``: names and float64 arrays."""
+    """What the node uses of a ``sensor_msgs/JointState``: names and float64 arrays (those
+    of the message, or, read by :class:`~ffm_dynamics.runtime.cdr.CompiledJointStateReader`,
+    the robot's arm joints alone, ``name`` the reader's very ``joint_names``)."""
 
     stamp_ns: int
     """``header.stamp`` [ns]."""
