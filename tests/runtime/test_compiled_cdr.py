@@ -34,7 +34,6 @@ from ffm_dynamics.runtime.cdr import (
     CompiledJointStateReader,
     base_state_from_cdr,
     compiled_base_q_v_from_cdr,
-    compiled_base_state_from_cdr,
     compiled_joint_state_from_cdr,
     joint_state_from_cdr,
 )
@@ -51,13 +50,10 @@ def _base_q_v(raw):
 
 
 READERS = {'joint_state': (joint_state_from_cdr, compiled_joint_state_from_cdr),
-           'base_state': (base_state_from_cdr, compiled_base_state_from_cdr),
            'base_q_v': (_base_q_v, compiled_base_q_v_from_cdr)}
-FIELDS = {'joint_state': ('stamp_ns', 'name', 'position', 'velocity'),
-          'base_state': ('stamp_ns', 'frame_id', 'position', 'quaternion', 'twist')}
-TYPES = {'joint_state': 'sensor_msgs/msg/JointState', 'base_state': 'nav_msgs/msg/Odometry',
-         'base_q_v': 'nav_msgs/msg/Odometry'}
-INPUT = {'joint_state': 'joint_state', 'base_state': 'base_state', 'base_q_v': 'base_state'}
+JOINT_STATE_FIELDS = ('stamp_ns', 'name', 'position', 'velocity')
+TYPES = {'joint_state': 'sensor_msgs/msg/JointState', 'base_q_v': 'nav_msgs/msg/Odometry'}
+INPUT = {'joint_state': 'joint_state', 'base_q_v': 'base_state'}
 # Names and frames of every length mod 8 (and non-ASCII), so that each alignment case occurs.
 NAMES = ['', 'a', 'ab', 'abc', 'abcd', 'joint_5', 'panda_joint1', 'épaule', 'x' * 23]
 
@@ -100,11 +96,8 @@ def _outcome(read, raw):
         return ('refused', exc.reason)
     except InvalidStateError as exc:
         return ('invalid', exc.reason, str(exc))
-    if isinstance(decoded, tuple):
-        fields = decoded
-    else:
-        kind = 'joint_state' if hasattr(decoded, 'name') else 'base_state'
-        fields = [getattr(decoded, name) for name in FIELDS[kind]]
+    fields = (decoded if isinstance(decoded, tuple) else
+              [getattr(decoded, name) for name in JOINT_STATE_FIELDS])
     values = []
     for value in fields:
         if isinstance(value, np.ndarray):

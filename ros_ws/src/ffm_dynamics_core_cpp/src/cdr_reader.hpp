@@ -230,35 +230,6 @@ inline bp::object joint_state_from_cdr(const bp::object & raw)
 // Odometry's tail: pose (7), its covariance (36), twist (6), its covariance (36).
 constexpr std::uint32_t kOdometryDoubles = 7 + 36 + 6 + 36;
 
-// A new 1-D float64 array of values[start, start + n).
-inline bp::object part(const bp::object & values, npy_intp start, npy_intp n)
-{
-  npy_intp dims[1] = {n};
-  PyObject * arr = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
-  if (arr == nullptr) {
-    bp::throw_error_already_set();
-  }
-  const double * from =
-    static_cast<const double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(values.ptr())));
-  std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)), from + start,
-              static_cast<std::size_t>(n) * sizeof(double));
-  return steal(arr);
-}
-
-// nav_msgs/Odometry: (stamp [ns], frame_id, position (3), quaternion x y z w (4), twist (6));
-// child_frame_id and the covariances are read and dropped.
-inline bp::object base_state_from_cdr(const bp::object & raw)
-{
-  const Bytes bytes(raw);
-  Reader r(bytes.data(), bytes.size());
-  const long long stamp_ns = r.stamp_ns();
-  const bp::object frame_id = steal(r.string());
-  steal(r.string());  // child_frame_id: the base frame, which the robot model names
-  const bp::object values = steal(r.doubles(kOdometryDoubles));
-  return bp::make_tuple(stamp_ns, frame_id, part(values, 0, 3), part(values, 3, 4),
-                        part(values, 43, 6));
-}
-
 const char * const kBaseFields[3] = {"base_position", "base_quaternion_xyzw",
                                      "base_twist_in_base"};
 const char * const kBaseReasons[4] = {"", "nan", "range", "quaternion"};
@@ -276,7 +247,8 @@ inline bp::object array_of(const double * from, npy_intp n)
   return steal(arr);
 }
 
-// nav_msgs/Odometry read as base_state_from_cdr reads it, its pose and twist checked and made
+// nav_msgs/Odometry read as ffm_dynamics/runtime/cdr.py's base_state_from_cdr reads it (its
+// child_frame_id and covariances read and dropped), its pose and twist checked and made
 // (q_base, v_base) as state_from_ros makes them (base_state.hpp): (stamp [ns], frame_id,
 // q_base (7), v_base (6), None), or, for a state state_from_ros refuses, (stamp, frame_id,
 // the pose as read (7), the twist as read (6), (reason, field name, quaternion norm)).

@@ -1337,9 +1337,6 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
   bp::def("joint_state_from_cdr", &ffm_cdr::joint_state_from_cdr, bp::args("raw"),
           "A sensor_msgs/JointState's CDR bytes as (stamp_ns, names, position, velocity); "
           "ValueError if they do not decode (as ffm_dynamics.runtime.cdr).");
-  bp::def("base_state_from_cdr", &ffm_cdr::base_state_from_cdr, bp::args("raw"),
-          "A nav_msgs/Odometry's CDR bytes as (stamp_ns, frame_id, position, quaternion, "
-          "twist); ValueError if they do not decode (as ffm_dynamics.runtime.cdr).");
   bp::def("base_q_v_from_cdr", &ffm_cdr::base_q_v_from_cdr, bp::args("raw"),
           "A nav_msgs/Odometry's CDR bytes as (stamp_ns, frame_id, q_base, v_base, None), "
           "checked and normalised as state_from_ros does; for a state it refuses, (stamp_ns, "

@@ -4,9 +4,10 @@
 Building the Python message objects costs more than the rest of the input path at 1 kHz, so
 the two input types are decoded here into :mod:`ffm_dynamics.runtime.inputs` types, with
 ``struct`` and NumPy only (no ROS module). These readers are the specification of the compiled
-ones (``compiled_*``, in the extension module ``ffm_dynamics_core_cpp``, the node's path):
-the same input from the same bytes, or the same refusal (``tests/runtime/test_compiled_cdr.py``
-compares them on fuzzed bytes).
+ones (``compiled_*``, in the extension module ``ffm_dynamics_core_cpp``, the node's path; for
+the base state, with :func:`~ffm_dynamics.core.state_from_ros` after it): the same input from
+the same bytes, or the same refusal (``tests/runtime/test_compiled_cdr.py`` compares them on
+fuzzed bytes).
 
 CDR (OMG XCDR version 1, what the ROS 2 middlewares put on the wire and rosbag2 stores):
 a 4-byte encapsulation header, then the fields in order, each aligned to its own size
@@ -23,14 +24,12 @@ import numpy as np
 from ffm_dynamics.core.state import base_state_refusal
 from ffm_dynamics_core_cpp import JointStatePicker
 from ffm_dynamics_core_cpp import base_q_v_from_cdr as _compiled_base_q_v
-from ffm_dynamics_core_cpp import base_state_from_cdr as _compiled_base_state
 from ffm_dynamics_core_cpp import joint_state_from_cdr as _compiled_joint_state
 
 from .inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
 
 __all__ = ['CompiledJointStateReader', 'base_state_from_cdr', 'compiled_base_q_v_from_cdr',
-           'compiled_base_state_from_cdr', 'compiled_joint_state_from_cdr',
-           'joint_state_from_cdr', 'stamp_ns_from_cdr']
+           'compiled_joint_state_from_cdr', 'joint_state_from_cdr', 'stamp_ns_from_cdr']
 
 # The readers of each byte order, by encapsulation id: (uint32, stamp (int32, uint32), float64).
 _FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 'iI'),
@@ -134,15 +133,6 @@ def compiled_joint_state_from_cdr(raw: bytes) -> JointStateInput:
         return JointStateInput(*_compiled_joint_state(raw))
     except ValueError as exc:  # UnicodeDecodeError too
         raise _malformed('joint_state', raw, exc) from None
-
-
-def compiled_base_state_from_cdr(raw: bytes) -> BaseStateInput:
-    """:func:`base_state_from_cdr` in the compiled module: the same input, or the same
-    refusal, from the same bytes."""
-    try:
-        return BaseStateInput(*_compiled_base_state(raw))
-    except ValueError as exc:
-        raise _malformed('base_state', raw, exc) from None
 
 
 def compiled_base_q_v_from_cdr(raw: bytes) -> tuple[int, str, np.ndarray, np.ndarray]:
