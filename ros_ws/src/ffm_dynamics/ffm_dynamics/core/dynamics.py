@@ -14,6 +14,7 @@ from numpy.typing import ArrayLike
 
 from ffm_dynamics_core_cpp import CompiledTick
 
+from .records import slot_constructor
 from .reference import INVERSE_FLOOR, LU_FLOOR
 from .robot import check_counts
 from .state import validate_state
@@ -21,6 +22,8 @@ from .tick import Tick, TickCdr, tick_from_fields
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier
 
 __all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
+
+_tick_cdr = slot_constructor(TickCdr)  # one per tick of the node: see records.py
 
 
 class DynamicsCore:
@@ -119,7 +122,7 @@ class DynamicsCore:
             if self._to_pinocchio is not None:
                 q = self._to_pinocchio(q)
             written = self._compiled_step_cdr(q, v, stamp_ns, world_frame, reduced_dynamics)
-        outputs = TickCdr(*written)
+        outputs = _tick_cdr(*written)
         self._last_cdr = True
         return outputs
 
@@ -141,7 +144,7 @@ class DynamicsCore:
                                  np.concatenate((v_base, v_arm)), stamp_ns, world_frame,
                                  reduced_dynamics=reduced_dynamics)
         self._last_cdr = True
-        return TickCdr(*written)
+        return _tick_cdr(*written)
 
     def last_tick(self) -> Tick | None:
         """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have

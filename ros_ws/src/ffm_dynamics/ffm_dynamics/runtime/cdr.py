@@ -21,6 +21,7 @@ import struct
 
 import numpy as np
 
+from ffm_dynamics.core.records import slot_constructor
 from ffm_dynamics.core.state import base_state_refusal
 from ffm_dynamics_core_cpp import JointStatePicker
 from ffm_dynamics_core_cpp import base_q_v_from_cdr as _compiled_base_q_v
@@ -36,6 +37,7 @@ _FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 
                             np.dtype(endian + 'f8'))
             for encapsulation, endian in ((b'\x00\x01', '<'), (b'\x00\x00', '>'))}
 _ODOMETRY_DOUBLES = 7 + 36 + 6 + 36
+_joint_state_input = slot_constructor(JointStateInput)  # one per joint state of the node
 
 
 class _CdrReader:
@@ -175,7 +177,7 @@ class CompiledJointStateReader:
         pairing asks, as any joint state). Raises ``InputError`` if the bytes are bad."""
         picked = self._pick(raw)
         if picked is not None:
-            return JointStateInput(picked[0], self.reader.joint_names, picked[1], picked[2])
+            return _joint_state_input(picked[0], self.reader.joint_names, picked[1], picked[2])
         joints = compiled_joint_state_from_cdr(raw)
         try:
             positions, velocities = self.reader.read(joints)

@@ -36,6 +36,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ffm_dynamics.core import InvalidStateError, Tick
+from ffm_dynamics.core.records import slot_constructor
 from ffm_dynamics.core.tick import TickCdr
 
 from .cdr import (
@@ -109,6 +110,7 @@ class Pending:
 
 
 Outcome = Served | Rejected | Waiting | Pending | None
+_served = slot_constructor(Served)  # one per tick: see ffm_dynamics.core.records
 
 
 class Session:
@@ -282,5 +284,5 @@ class Session:
         self.health.paired('exact' if exact else 'late' if late else 'other')
         self._decimation_count = 0 if due else self._decimation_count + 1
         q_base, v_base = self.pairing.tick_base
-        return Served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base,
-                      self.pairing.tick_positions, outputs)
+        return _served(tick, joints.stamp_ns, self.world_frame, due, q_base, v_base,
+                       self.pairing.tick_positions, outputs)
