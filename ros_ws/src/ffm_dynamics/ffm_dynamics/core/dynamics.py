@@ -8,11 +8,13 @@ formulas and edge cases are those of the NumPy reference
 (``docs/theory.md`` gives the mathematics) and which the tests compare it with.
 """
 
+import numpy as np
 import pinocchio  # noqa: F401  (registers pinocchio.Model with Boost.Python before the tick)
 from numpy.typing import ArrayLike
 
 from ffm_dynamics_core_cpp import CompiledTick
 
+from .records import slot_constructor
 from .reference import INVERSE_FLOOR, LU_FLOOR
 from .robot import check_counts
 from .state import validate_state
@@ -20,6 +22,8 @@ from .tick import Tick, TickCdr, tick_from_fields
 from .tiers import SUGGESTED_THRESHOLDS, Thresholds, Tier
 
 __all__ = ['DynamicsCore', 'INVERSE_FLOOR', 'LU_FLOOR', 'SUGGESTED_THRESHOLDS', 'Tick']
+
+_tick_cdr = slot_constructor(TickCdr)  # one per tick of the node: see records.py
 
 
 class DynamicsCore:
@@ -58,6 +62,7 @@ class DynamicsCore:
         plain = not robot.continuous_joints
         self._step_if_valid = self._tick.step_if_valid if plain else None
         self._step_cdr_if_valid = self._tick.step_cdr_if_valid if plain else None
+        self._step_cdr_parts_if_valid = self._tick.step_cdr_parts_if_valid if plain else None
         self._apply_thresholds()
 
     def _apply_thresholds(self):
@@ -117,9 +122,29 @@ class DynamicsCore:
             if self._to_pinocchio is not None:
                 q = self._to_pinocchio(q)
             written = self._compiled_step_cdr(q, v, stamp_ns, world_frame, reduced_dynamics)
-        outputs = TickCdr(*written)
+        outputs = _tick_cdr(*written)
         self._last_cdr = True
         return outputs
+
+    def step_cdr_parts(self, q_base: ArrayLike, v_base: ArrayLike, q_arm: ArrayLike,
+                       v_arm: ArrayLike, stamp_ns: int, world_frame: str, *,
+                       reduced_dynamics: bool = True) -> TickCdr:
+        """:meth:`step_cdr` at ``q = (q_base, q_arm)``, ``v = (v_base, v_arm)``: ``q_base`` (7)
+        base position [m] and quaternion xyzw (world), ``v_base`` (6) the base twist in the
+        base frame [m/s, rad/s], ``q_arm``, ``v_arm`` (n) in model order. The compiled tick
+        puts them together when they are float64 vectors that :meth:`step` would take as they
+        are; otherwise their concatenation goes through :meth:`step_cdr`. Raises as
+        :meth:`step`."""
+        self._last_cdr = False
+        written = None if self._step_cdr_parts_if_valid is None else (
+            self._step_cdr_parts_if_valid(q_base, v_base, q_arm, v_arm, stamp_ns, world_frame,
+                                          reduced_dynamics))
+        if written is None:
+            return self.step_cdr(np.concatenate((q_base, q_arm)),
+                                 np.concatenate((v_base, v_arm)), stamp_ns, world_frame,
+                                 reduced_dynamics=reduced_dynamics)
+        self._last_cdr = True
+        return _tick_cdr(*written)
 
     def last_tick(self) -> Tick | None:
         """The :class:`Tick` of the last :meth:`step_cdr`, made now (as :meth:`step` would have

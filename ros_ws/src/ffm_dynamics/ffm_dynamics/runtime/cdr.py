@@ -4,9 +4,10 @@
 Building the Python message objects costs more than the rest of the input path at 1 kHz, so
 the two input types are decoded here into :mod:`ffm_dynamics.runtime.inputs` types, with
 ``struct`` and NumPy only (no ROS module). These readers are the specification of the compiled
-ones (``compiled_*``, in the extension module ``ffm_dynamics_core_cpp``, the node's path):
-the same input from the same bytes, or the same refusal (``tests/runtime/test_compiled_cdr.py``
-compares them on fuzzed bytes).
+ones (``compiled_*``, in the extension module ``ffm_dynamics_core_cpp``, the node's path; for
+the base state, with :func:`~ffm_dynamics.core.state_from_ros` after it): the same input from
+the same bytes, or the same refusal (``tests/runtime/test_compiled_cdr.py`` compares them on
+fuzzed bytes).
 
 CDR (OMG XCDR version 1, what the ROS 2 middlewares put on the wire and rosbag2 stores):
 a 4-byte encapsulation header, then the fields in order, each aligned to its own size
@@ -20,12 +21,15 @@ import struct
 
 import numpy as np
 
-from ffm_dynamics_core_cpp import base_state_from_cdr as _compiled_base_state
+from ffm_dynamics.core.records import slot_constructor
+from ffm_dynamics.core.state import base_state_refusal
+from ffm_dynamics_core_cpp import JointStatePicker
+from ffm_dynamics_core_cpp import base_q_v_from_cdr as _compiled_base_q_v
 from ffm_dynamics_core_cpp import joint_state_from_cdr as _compiled_joint_state
 
-from .inputs import BaseStateInput, InputError, JointStateInput
+from .inputs import BaseStateInput, InputError, JointStateInput, JointStateReader
 
-__all__ = ['base_state_from_cdr', 'compiled_base_state_from_cdr',
+__all__ = ['CompiledJointStateReader', 'base_state_from_cdr', 'compiled_base_q_v_from_cdr',
            'compiled_joint_state_from_cdr', 'joint_state_from_cdr', 'stamp_ns_from_cdr']
 
 # The readers of each byte order, by encapsulation id: (uint32, stamp (int32, uint32), float64).
@@ -33,6 +37,7 @@ _FORMATS = {encapsulation: (struct.Struct(endian + 'I'), struct.Struct(endian + 
                             np.dtype(endian + 'f8'))
             for encapsulation, endian in ((b'\x00\x01', '<'), (b'\x00\x00', '>'))}
 _ODOMETRY_DOUBLES = 7 + 36 + 6 + 36
+_joint_state_input = slot_constructor(JointStateInput)  # one per joint state of the node
 
 
 class _CdrReader:
@@ -132,10 +137,51 @@ def compiled_joint_state_from_cdr(raw: bytes) -> JointStateInput:
         raise _malformed('joint_state', raw, exc) from None
 
 
-def compiled_base_state_from_cdr(raw: bytes) -> BaseStateInput:
-    """:func:`base_state_from_cdr` in the compiled module: the same input, or the same
-    refusal, from the same bytes."""
+def compiled_base_q_v_from_cdr(raw: bytes) -> tuple[int, str, np.ndarray, np.ndarray]:
+    """A ``nav_msgs/Odometry``'s CDR bytes as ``(stamp [ns], frame_id, q_base, v_base)``,
+    read and checked in the compiled module: what :func:`base_state_from_cdr` then
+    :func:`~ffm_dynamics.core.state_from_ros` make of them (q_base (7): position [m] and the
+    quaternion xyzw normalised, in ``frame_id``; v_base (6): the twist in the base frame
+    [m/s, rad/s]), bit for bit, or the same refusal: ``InputError`` if the bytes are bad,
+    :class:`~ffm_dynamics.core.InvalidStateError` (the same reason and message) if the
+    state is."""
     try:
-        return BaseStateInput(*_compiled_base_state(raw))
+        stamp_ns, frame_id, q_base, v_base, refusal = _compiled_base_q_v(raw)
     except ValueError as exc:
         raise _malformed('base_state', raw, exc) from None
+    if refusal is not None:
+        raise base_state_refusal(*refusal, q_base, v_base)
+    return stamp_ns, frame_id, q_base, v_base
+
+
+class CompiledJointStateReader:
+    """``sensor_msgs/JointState`` CDR bytes straight to the arm's joints in model order.
+
+    ``reader`` (the session's :class:`~ffm_dynamics.runtime.inputs.JointStateReader`) holds
+    the rule: which message entries are the robot's joints. Once it has matched a list of
+    names, the compiled module picks the joints of each message with those very names
+    (``JointStatePicker``), without making the names' strings or an index array; any other
+    message is read by :func:`compiled_joint_state_from_cdr` and matched by ``reader``.
+    """
+
+    def __init__(self, reader: JointStateReader):
+        self.reader = reader
+        self._pick = (picker := JointStatePicker(len(reader.joint_names))).pick
+        self._remember = picker.remember
+
+    def read(self, raw: bytes) -> JointStateInput:
+        """The joint state of ``raw``: its ``name`` the reader's ``joint_names`` (the very
+        tuple, which :meth:`JointStateReader.read` takes as in model order) and its arrays
+        in that order, when the reader matches its names; else as
+        :func:`compiled_joint_state_from_cdr` reads it (the reader refuses it when the
+        pairing asks, as any joint state). Raises ``InputError`` if the bytes are bad."""
+        picked = self._pick(raw)
+        if picked is not None:
+            return _joint_state_input(picked[0], self.reader.joint_names, picked[1], picked[2])
+        joints = compiled_joint_state_from_cdr(raw)
+        try:
+            positions, velocities = self.reader.read(joints)
+        except InputError:
+            return joints
+        self._remember(joints.name, self.reader.index_for(joints.name).tolist())
+        return JointStateInput(joints.stamp_ns, self.reader.joint_names, positions, velocities)

@@ -23,7 +23,9 @@ class InputError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class JointStateInput:
-    """What the node uses of a ``sensor_msgs/JointState``: names and float64 arrays."""
+    """What the node uses of a ``sensor_msgs/JointState``: names and float64 arrays (those
+    of the message, or, read by :class:`~ffm_dynamics.runtime.cdr.CompiledJointStateReader`,
+    the robot's arm joints alone, ``name`` the reader's very ``joint_names``)."""
 
     stamp_ns: int
     """``header.stamp`` [ns]."""
@@ -63,7 +65,9 @@ class JointStateReader:
         self._names = None
         self._index = None
 
-    def _index_for(self, names):
+    def index_for(self, names: tuple) -> np.ndarray:
+        """The position in ``names`` of each of :attr:`joint_names`; raises
+        :class:`InputError` when one is missing or a name repeats."""
         if names != self._names:
             lookup = {name: i for i, name in enumerate(names)}
             missing = [name for name in self.joint_names if name not in lookup]
@@ -90,5 +94,8 @@ class JointStateReader:
                 'joint_state_shape',
                 f'joint_states has {count} names, {len(joints.position)} positions and '
                 f'{len(joints.velocity)} velocities; position and velocity must match name')
-        index = self._index_for(joints.name)
+        if joints.name is self.joint_names:
+            # Already picked in model order (runtime.cdr.CompiledJointStateReader).
+            return joints.position, joints.velocity
+        index = self.index_for(joints.name)
         return joints.position[index], joints.velocity[index]
