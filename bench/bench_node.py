@@ -87,7 +87,8 @@ from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
 
 RESULTS = Path(__file__).parent / 'results' / 'node.json'
 # [s] of load before the measured window: it leaves out Fast DDS's occasional start-up hold of
-# deliveries, 1.3 to 1.7 s after the load's first message (docs/benchmarks.md).
+# the load's publishing, a third of a second within about 2 s of its first message
+# (docs/benchmarks.md, "The first seconds").
 WARMUP = 3.0
 LINGER = 1.0  # [s] the load stays after its last message
 # [periods] the load catches up on a lag of up to this many; stalled for longer, it drops the

@@ -77,8 +77,8 @@ __all__ = ['DynamicsNode', 'main']
 
 # High-rate state inputs: best effort matches reliable and best-effort publishers alike. A
 # depth of 500 keeps every input of a 0.5 s gap at 1 kHz, so that no tick is lost to a stall
-# of the node or to Fast DDS holding deliveries for a third of a second after start-up and
-# then handing them over at once (docs/benchmarks.md); only a longer gap drops the oldest.
+# of the node (a third of a second, say, in which Fast DDS held this process's publishing:
+# docs/benchmarks.md, "The first seconds"); only a longer gap drops the oldest.
 INPUT_QOS = QoSProfile(depth=500, reliability=ReliabilityPolicy.BEST_EFFORT,
                        durability=DurabilityPolicy.VOLATILE, history=HistoryPolicy.KEEP_LAST)
 # Outputs: reliable, so recorders and controllers see every tick; a depth of 100 lets a
