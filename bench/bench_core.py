@@ -12,10 +12,13 @@ SVDs a tick needs, through the same LAPACK routines step() uses, called from Pyt
 (full) and Gamma (values); for m > 1 per EE its block (values), the other EEs' rows (full) and
 the held product (values); for r > 1 the r x r polar factor of the continuity rule. step() is
 the compiled tick; the target is TARGET x the floor in every tier the robot reaches among
-random configurations. Also reported: the compiled floor (the Pinocchio calls and the SVDs of
-J_oplus and Gamma made inside the compiled tick, ``CompiledTick.unavoidable``: for m > 1 it
-leaves out the per-EE SVDs) and the NumPy reference's step()
-(``ReferenceCore``); for the panda, the analytic Gamma_ext_dot against a central difference.
+random configurations. The compiled floor is the same work inside the compiled tick
+(``CompiledTick.unavoidable``: the Pinocchio calls and the SVDs, of the matrices of a tick at
+the same state; its r x r one is then the identity's, a little cheaper than a running tick's),
+what is left once no Python is called per step; the target of issue 19 is step() at most
+COMPILED_TARGET x the compiled floor in every tier. Both targets set the exit status. Also
+reported: the NumPy reference's step() (``ReferenceCore``); for the panda, the analytic
+Gamma_ext_dot against a central difference.
 
 Each figure is the best (lowest) of ``--rounds`` medians of ``--calls`` calls, the rounds of
 all robots interleaved, because the machine is shared: the best round is the one least
@@ -39,6 +42,7 @@ from ffm_dynamics.core.reference import ReferenceCore
 from ffm_dynamics_core_cpp import CompiledTick
 
 TARGET = 1.5
+COMPILED_TARGET = 1.25
 ROUNDS, CALLS = 7, 400
 ROBOTS = ('panda', 'baxter', 'tiago_pro', 'talos')
 BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
@@ -210,14 +214,18 @@ def report(name, sizes, tiers, best):
           + ', '.join(tiers))
     print(f'{"":<24}{"best [us]":>10}{"x floor":>10}')
     print(f'{"floor":<24}{floor:>10.1f}{1.0:>10.2f}  (Pinocchio calls + SVDs, from Python)')
-    print(f'{"compiled floor":<24}{best["floor_compiled"]:>10.1f}'
-          f'{best["floor_compiled"] / floor:>10.2f}  (Pinocchio calls + J_oplus and Gamma'
-          ' SVDs, in C++)')
-    ratios, reference_ratios = {}, {}
+    compiled_floor = best['floor_compiled']
+    print(f'{"compiled floor":<24}{compiled_floor:>10.1f}{compiled_floor / floor:>10.2f}'
+          '  (the same calls and SVDs, in C++)')
+    ratios, compiled_ratios, reference_ratios = {}, {}, {}
     for tier in tiers:
         ratios[tier] = best[tier] / floor
+        compiled_ratios[tier] = best[tier] / compiled_floor
         verdict = 'ok' if ratios[tier] <= TARGET else f'OVER {TARGET:g}x'
-        print(f'{"step() " + tier:<24}{best[tier]:>10.1f}{ratios[tier]:>10.2f}  {verdict}')
+        compiled_verdict = ('ok' if compiled_ratios[tier] <= COMPILED_TARGET
+                            else f'OVER {COMPILED_TARGET:g}x')
+        print(f'{"step() " + tier:<24}{best[tier]:>10.1f}{ratios[tier]:>10.2f}  {verdict:<9}'
+              f'{compiled_ratios[tier]:.2f}x the compiled floor {compiled_verdict}')
     for tier in tiers:
         value = best['reference ' + tier]
         reference_ratios[tier] = value / floor
@@ -230,11 +238,12 @@ def report(name, sizes, tiers, best):
         if 'FROZEN' in best:
             print(f'{"Gamma_ext_dot analytic":<24}{analytic:>10.1f}'
                   '  (time-variation calls beyond the map, + step() EXACT - FROZEN)')
-    return ratios, reference_ratios
+    return ratios, compiled_ratios, reference_ratios
 
 
 def main(argv=None):
-    """Measure, print the tables, write the JSON; exit 1 when a ratio is over TARGET."""
+    """Measure, print the tables, write the JSON; exit 1 when a ratio is over TARGET (to the
+    floor) or COMPILED_TARGET (to the compiled floor)."""
     parser = argparse.ArgumentParser(description=__doc__.split('\n')[0])
     parser.add_argument('--rounds', type=int, default=ROUNDS,
                         help=f'repeats; each figure is the best round median (default {ROUNDS})')
@@ -263,27 +272,32 @@ def main(argv=None):
           f'medians of {args.calls} calls, same run')
     print(f'machine: {at_start["cpu"]}, {at_start["cores"]} cores, 1-minute load '
           f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
-    out, met = {}, True
+    out, met, compiled_met = {}, True, True
     for name, (_, sizes, tiers) in robots.items():
         best = {key: min(values) for key, values in medians[name].items()}
-        ratios, reference_ratios = report(name, sizes, tiers, best)
+        ratios, compiled_ratios, reference_ratios = report(name, sizes, tiers, best)
         met = met and max(ratios.values()) <= TARGET
+        compiled_met = compiled_met and max(compiled_ratios.values()) <= COMPILED_TARGET
         out[name] = {**sizes, 'tiers': tiers, 'best_us': best, 'round_medians_us':
                      medians[name], 'ratio_to_floor': ratios,
                      'compiled_floor_ratio': best['floor_compiled'] / best['floor'],
+                     'ratio_to_compiled_floor': compiled_ratios,
                      'reference_ratio_to_floor': reference_ratios}
     print(f'\ntarget: step() at most {TARGET:g}x the floor for every robot and tier: '
           + ('met' if met else 'NOT met'))
+    print(f'target: step() at most {COMPILED_TARGET:g}x the compiled floor for every robot and '
+          'tier: ' + ('met' if compiled_met else 'NOT met'))
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps({
         'bus': BUS, 'thresholds': THRESHOLDS, 'rounds': args.rounds, 'calls': args.calls,
-        'target_ratio': TARGET, 'met': met, 'robots': out,
+        'target_ratio': TARGET, 'met': met, 'compiled_target_ratio': COMPILED_TARGET,
+        'compiled_met': compiled_met, 'robots': out,
         'machine': {**at_start, 'load_1min_end': at_end['load_1min']},
         'python': platform.python_version(), 'pinocchio': pin.__version__,
         'numpy': np.__version__, 'arch': platform.machine(),
     }, indent=2) + '\n')
     print(f'wrote {args.results}')
-    return 0 if met else 1
+    return 0 if met and compiled_met else 1
 
 
 if __name__ == '__main__':

@@ -11,7 +11,7 @@ stepped and written as CDR bytes by the compiled tick
 :meth:`~ffm_dynamics.core.DynamicsCore.step_cdr_parts`). Beside it, in the same loop on the same
 inputs: the library's path (the Python readers, the ``Tick`` of ``DynamicsCore.step``, written
 by :class:`~ffm_dynamics.runtime.cdr_out.OutputWriter`, as ``ffm-analyze`` runs), and the
-compiled floor (``CompiledTick.unavoidable``: the Pinocchio calls and the two SVDs of a tick,
+compiled floor (``CompiledTick.unavoidable``: the Pinocchio calls and the SVDs of a tick,
 as ``bench_core.py`` measures it) at each input's state. Prints the medians of each part and
 the ratio of the node's path to the floor; writes bench/results/pipeline.json; exits 1 when
 that ratio is above :data:`TARGET_RATIO`.

@@ -21,15 +21,19 @@ def test_core_bench_reports_every_robot_and_its_verdict(tmp_path):
                            "--results", str(results)], capture_output=True, text=True,
                           timeout=300)
     figures = json.loads(results.read_text())
-    assert done.returncode == (0 if figures["met"] else 1), done.stdout + done.stderr
+    both = figures["met"] and figures["compiled_met"]
+    assert done.returncode == (0 if both else 1), done.stdout + done.stderr
     assert ("target: step() at most 1.5x the floor for every robot and tier: "
             + ("met" if figures["met"] else "NOT met")) in done.stdout
+    assert ("target: step() at most 1.25x the compiled floor for every robot and tier: "
+            + ("met" if figures["compiled_met"] else "NOT met")) in done.stdout
     assert set(figures["robots"]) == set(SIZES)
     for name, (n, m, r) in SIZES.items():
         robot = figures["robots"][name]
         assert (robot["n"], robot["m"], robot["r"]) == (n, m, r)
         assert f"{name} (n {n}, m {m}, r {r})" in done.stdout
         assert robot["tiers"] and set(robot["ratio_to_floor"]) == set(robot["tiers"])
+        assert set(robot["ratio_to_compiled_floor"]) == set(robot["tiers"])
         assert all(value > 0.0 for value in robot["best_us"].values()), robot["best_us"]
     assert "Gamma_ext_dot FD" in done.stdout
     assert figures["machine"]["cores"] >= 1

@@ -23,7 +23,7 @@ import weakref
 import numpy as np
 import pinocchio as pin
 import pytest
-from core_cases import ALL_CASES, NO_FREEZE, robot, states
+from core_cases import ALL_CASES, NO_FREEZE, robot, sample_states, states
 
 import ffm_dynamics_core_cpp
 from ffm_dynamics.core import SUGGESTED_THRESHOLDS, DynamicsCore, Tick, Tier
@@ -235,3 +235,23 @@ def test_a_tick_s_arrays_live_only_as_long_as_their_holders(name):
     gc.collect()
     alive = [ref() for ref in refs if ref() is not None]
     assert not alive, f'{len(alive)} of {len(refs)} arrays outlive their tick and core'
+
+
+@pytest.mark.parametrize('name', ['panda', 'baxter', 'tiago_pro'])
+def test_the_benchs_compiled_floor_leaves_the_ticks_unchanged(name):
+    """``unavoidable`` (make bench's compiled floor: the Pinocchio calls and every SVD of a
+    tick, per-EE and r x r ones included) between ticks changes none of their outputs: the
+    same bytes, tick for tick, as a tick that never ran it, through tiers that freeze."""
+    desc = robot(name, 'bus')
+    ticks = []
+    for _ in range(2):
+        compiled = ffm_dynamics_core_cpp.CompiledTick(desc.model, tuple(desc.ee_frame_ids),
+                                                      tuple(Tier))
+        compiled.set_thresholds(*SUGGESTED_THRESHOLDS['panda'].values(), 0.0)
+        compiled.set_output_names(desc.base_frame, tuple(desc.joint_names))
+        ticks.append(compiled)
+    plain, timed = ticks
+    for k, (q, v) in enumerate(sample_states(desc.model, 30, seed=7)):
+        if k:
+            timed.unavoidable(q, v)
+        assert timed.step_cdr(q, v, k, 'world', True) == plain.step_cdr(q, v, k, 'world', True)

@@ -449,8 +449,10 @@ public:
   }
 
   // The part of a tick no implementation avoids, all in C++: the Pinocchio calls at (q, v)
-  // and the two SVDs (of the last tick's J_oplus and Gamma). What `make bench` reports as the
-  // compiled floor.
+  // and the SVDs a tick needs, of the last tick's matrices: J_oplus and Gamma; for m > 1 each
+  // EE's block, the other EEs' rows and the held product (ee_conditioning); for r > 1 the
+  // r x r one of the continuity rule. What `make bench` reports as the compiled floor; it
+  // rewrites only what a tick rewrites before reading it.
   void unavoidable(const bp::object & q_obj, const bp::object & v_obj)
   {
     bp::object q_keep, v_keep;
@@ -465,6 +467,12 @@ public:
     }
     svd_j_.compute(gamma_ext_.block(6, 6, 6 * m_, n_));
     svd_g_.compute(gamma_ext_.topRows(g_));
+    if (m_ > 1) {
+      ee_conditioning();
+    }
+    if (r_ > 1) {
+      svd_r_.compute(alpha_);
+    }
   }
 
   // ---- The outputs as CDR bytes (ffm_dynamics.core.DynamicsCore.step_cdr) ----
@@ -1372,8 +1380,8 @@ BOOST_PYTHON_MODULE(ffm_dynamics_core_cpp)
          "step(q, v) if validate_state would pass q and v unchanged (float64 vectors, within "
          "its limits), else None.")
     .def("unavoidable", &CompiledTick::unavoidable, bp::args("self", "q", "v"),
-         "Only the Pinocchio calls and the two SVDs of a tick (the bench's compiled "
-         "floor); changes no state a tick reads.")
+         "Only the Pinocchio calls and the SVDs of a tick (the bench's compiled floor); "
+         "changes no state a tick reads before it writes it.")
     .def("set_output_names", &CompiledTick::set_output_names,
          bp::args("self", "base_frame", "joint_names"),
          "The base frame and the n arm joint names the CDR outputs of step_cdr carry.")
