@@ -48,6 +48,18 @@ inline bool host_is_little_endian()
   return low == 1;
 }
 
+// A new 1-D float64 NumPy array of n entries, its data at `out` for the caller to fill.
+inline PyObject * new_vector(npy_intp n, double *& out)
+{
+  npy_intp dims[1] = {n};
+  PyObject * arr = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
+  if (arr == nullptr) {
+    bp::throw_error_already_set();
+  }
+  out = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
+  return arr;
+}
+
 // Reads XCDR1 fields one after the other from a buffer the caller keeps alive.
 class Reader
 {
@@ -139,13 +151,9 @@ public:
   // `n` float64 as a new 1-D NumPy array in the host's order.
   PyObject * doubles(std::uint32_t n)
   {
-    npy_intp dims[1] = {static_cast<npy_intp>(n)};
     const char * at = doubles_at(n);
-    PyObject * arr = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
-    if (arr == nullptr) {
-      bp::throw_error_already_set();
-    }
-    double * out = static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)));
+    double * out = nullptr;
+    PyObject * arr = new_vector(n, out);
     for (std::uint32_t i = 0; i < n; ++i) {
       out[i] = value(at, i);
     }
@@ -237,14 +245,10 @@ const char * const kBaseReasons[4] = {"", "nan", "range", "quaternion"};
 // A new 1-D float64 array of the n values at `from`.
 inline bp::object array_of(const double * from, npy_intp n)
 {
-  npy_intp dims[1] = {n};
-  PyObject * arr = PyArray_SimpleNew(1, dims, NPY_DOUBLE);
-  if (arr == nullptr) {
-    bp::throw_error_already_set();
-  }
-  std::memcpy(PyArray_DATA(reinterpret_cast<PyArrayObject *>(arr)), from,
-              static_cast<std::size_t>(n) * sizeof(double));
-  return steal(arr);
+  double * out = nullptr;
+  const bp::object arr = steal(new_vector(n, out));
+  std::memcpy(out, from, static_cast<std::size_t>(n) * sizeof(double));
+  return arr;
 }
 
 // nav_msgs/Odometry read as ffm_dynamics/runtime/cdr.py's base_state_from_cdr reads it (its
@@ -348,13 +352,10 @@ public:
       if (positions != count || velocities != count) {
         return bp::object();
       }
-      npy_intp dims[1] = {static_cast<npy_intp>(n_)};
-      const bp::object q = steal(PyArray_SimpleNew(1, dims, NPY_DOUBLE));
-      const bp::object qd = steal(PyArray_SimpleNew(1, dims, NPY_DOUBLE));
-      double * q_out =
-        static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(q.ptr())));
-      double * qd_out =
-        static_cast<double *>(PyArray_DATA(reinterpret_cast<PyArrayObject *>(qd.ptr())));
+      double * q_out = nullptr;
+      double * qd_out = nullptr;
+      const bp::object q = steal(new_vector(n_, q_out));
+      const bp::object qd = steal(new_vector(n_, qd_out));
       for (int i = 0; i < n_; ++i) {
         q_out[i] = r.value(p, index_[i]);
         qd_out[i] = r.value(v, index_[i]);

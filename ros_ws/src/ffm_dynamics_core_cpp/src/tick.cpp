@@ -505,9 +505,7 @@ public:
   bp::object step_cdr(const bp::object & q_obj, const bp::object & v_obj, long long stamp_ns,
                       const std::string & world_frame, bool reduced)
   {
-    if (joint_names_.size() != static_cast<std::size_t>(n_)) {
-      throw std::logic_error("set_output_names before step_cdr");
-    }
+    require_output_names();
     bp::object q_keep, v_keep;
     const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
     const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
@@ -523,9 +521,7 @@ public:
                                      long long stamp_ns, const std::string & world_frame,
                                      bool reduced)
   {
-    if (joint_names_.size() != static_cast<std::size_t>(n_)) {
-      throw std::logic_error("set_output_names before step_cdr");
-    }
+    require_output_names();
     if (!plain_vector(q_base.ptr(), 7) || !plain_vector(v_base.ptr(), 6) ||
         !plain_vector(q_arm.ptr(), n_) || !plain_vector(v_arm.ptr(), n_))
     {
@@ -588,6 +584,14 @@ public:
   }
 
 private:
+  // The CDR outputs carry the names set_output_names gives: none may be written before it.
+  void require_output_names() const
+  {
+    if (joint_names_.size() != static_cast<std::size_t>(n_)) {
+      throw std::logic_error("set_output_names before step_cdr");
+    }
+  }
+
   // What a tick keeps for the next ones, step's and step_cdr's alike: the inverse and the
   // basis a later frozen tick reuses (their arrays are those fields() hands to the Tick of
   // this one, or made by frozen_objects() when a frozen Tick needs them and this tick made

@@ -97,11 +97,16 @@ class DynamicsCore:
         self._last_cdr = False
         fields = None if self._step_if_valid is None else self._step_if_valid(q, v)
         if fields is None:
-            q, v = validate_state(q, v, self._nq, self._nv)
-            if self._to_pinocchio is not None:
-                q = self._to_pinocchio(q)
-            fields = self._compiled_step(q, v)
+            fields = self._compiled_step(*self._validated(q, v))
         return tick_from_fields(fields)
+
+    def _validated(self, q: ArrayLike, v: ArrayLike):
+        """``(q, v)`` checked by ``validate_state`` (raising as :meth:`step`), ``q`` then in
+        Pinocchio's layout (a continuous joint's angle as ``(cos, sin)``)."""
+        q, v = validate_state(q, v, self._nq, self._nv)
+        if self._to_pinocchio is not None:
+            q = self._to_pinocchio(q)
+        return q, v
 
     def step_cdr(self, q: ArrayLike, v: ArrayLike, stamp_ns: int, world_frame: str, *,
                  reduced_dynamics: bool = True) -> TickCdr:
@@ -118,10 +123,8 @@ class DynamicsCore:
         written = None if self._step_cdr_if_valid is None else self._step_cdr_if_valid(
             q, v, stamp_ns, world_frame, reduced_dynamics)
         if written is None:
-            q, v = validate_state(q, v, self._nq, self._nv)
-            if self._to_pinocchio is not None:
-                q = self._to_pinocchio(q)
-            written = self._compiled_step_cdr(q, v, stamp_ns, world_frame, reduced_dynamics)
+            written = self._compiled_step_cdr(*self._validated(q, v), stamp_ns, world_frame,
+                                              reduced_dynamics)
         outputs = _tick_cdr(*written)
         self._last_cdr = True
         return outputs

@@ -9,7 +9,7 @@ instead keeps one wait set over the binding the executors themselves build their
 subscriptions' handles (:func:`take_all`; :func:`take_within` waits on one subscription
 alone, as the dynamics node does for the base state of a joint state's stamp). That binding
 is not public API, nor is a subscription's callback kind (``_callback_type``, whether its
-callback takes the message info too) that :func:`take_all` reads as the executors do: both
+callback takes the message info too) that :func:`takers` reads as the executors do: both
 are used as in the rclpy series :data:`RCLPY_SERIES` (ROS 2 Jazzy), and :func:`unsupported`
 says when the installed rclpy is another one, so that the loop serves with the stock
 executor instead.
@@ -26,7 +26,7 @@ except ImportError:  # a future rclpy may move it: unsupported() then says so
     _rclpy = None
 
 __all__ = ['RCLPY_SERIES', 'LeanWaitSet', 'holding', 'take_all', 'take_waiting', 'take_within',
-           'unsupported']
+           'takers', 'unsupported']
 
 #: The rclpy release series (major.minor) whose wait-set binding this module was written for.
 RCLPY_SERIES = '7.1'
@@ -118,28 +118,34 @@ class LeanWaitSet:
                                    for h in self._timers)
 
 
-def take_all(subscriptions, stop) -> None:
-    """Run the callback of every message ready on ``subscriptions``: rounds of one message per
-    subscription, in the order given, until all are empty, so that a base state that arrived
-    while a joint state was being served is taken before the next joint state, as the order of
-    arrival has it. A stop request (``stop.requested``) ends the rounds: inputs faster than
-    the node can serve never leave the subscriptions empty.
+def takers(subscriptions) -> tuple:
+    """For :func:`take_all`, looked up once rather than per message: per subscription, its
+    handle, message type, whether it is taken raw, and the call of its callback on what
+    ``take_message`` returns. As rclpy's executors do, a callback of two parameters gets the
+    message and its ``MessageInfo`` dict (``source_timestamp``, ``received_timestamp`` [ns],
+    ...), one of one parameter the message alone."""
+    def caller(sub):
+        callback = sub.callback
+        if sub._callback_type is Subscription.CallbackType.WithMessageInfo:
+            return lambda taken: callback(*taken)
+        return lambda taken: callback(taken[0])
+    return tuple((sub.handle, sub.msg_type, sub.raw, caller(sub)) for sub in subscriptions)
 
-    As rclpy's executors do, a callback of two parameters gets the message and its
-    ``MessageInfo`` dict (``source_timestamp``, ``received_timestamp`` [ns], ...), one of one
-    parameter the message alone."""
-    with_info = [sub._callback_type is Subscription.CallbackType.WithMessageInfo
-                 for sub in subscriptions]
+
+def take_all(takers, stop) -> None:
+    """Run the callback of every message ready on the subscriptions of ``takers`` (of
+    :func:`takers`): rounds of one message per subscription, in the order given, until all
+    are empty, so that a base state that arrived while a joint state was being served is
+    taken before the next joint state, as the order of arrival has it. A stop request
+    (``stop.requested``) ends the rounds: inputs faster than the node can serve never leave
+    the subscriptions empty."""
     took = True
     while took and not stop.requested:
         took = False
-        for sub, info in zip(subscriptions, with_info):
-            taken = sub.handle.take_message(sub.msg_type, sub.raw)
+        for handle, msg_type, raw, call in takers:
+            taken = handle.take_message(msg_type, raw)
             if taken is not None:
-                if info:
-                    sub.callback(*taken)
-                else:
-                    sub.callback(taken[0])
+                call(taken)
                 took = True
 
 

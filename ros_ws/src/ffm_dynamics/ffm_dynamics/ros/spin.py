@@ -105,9 +105,10 @@ def _serve_until_executor_due(node, subscriptions, wake_on, stop):
     context = node.context
     with lean_wait.LeanWaitSet(node, subscriptions, wake_on) as wait_set:
         next_full = time.monotonic() + FULL_SERVICE_PERIOD
+        takers = lean_wait.takers(subscriptions)
         while context.ok() and not stop.requested:
             others_ready = wait_set.wait(_SERVICE_PERIOD_NS)
-            lean_wait.take_all(subscriptions, stop)
+            lean_wait.take_all(takers, stop)
             if others_ready or time.monotonic() >= next_full:
                 return True
     return False
