@@ -10,7 +10,7 @@ queued, and every one offered is accounted for in /diagnostics.
   then letting it run (SIGCONT): with ``backlog: newest``, with each serving loop, the node
   ticks a few of the block at most, the newest last, and sheds the rest; with
   ``backlog: all`` it ticks every one, in order. A count of ticks, not a time: it holds on
-  any machine however loaded.
+  any machine however loaded (a block best-effort delivery lost is offered again).
 
 No rate or latency is asserted (``make bench`` measures them, docs/benchmarks.md).
 """
@@ -49,6 +49,11 @@ BLOCK = 100  # joint states offered while the node is stopped: well within its q
 # hand the block over while it serves, so a wait may find only part of it; each tick serves
 # the newest of what was handed over. A node serving the backlog would tick all BLOCK.
 BLOCK_TICKS = BLOCK // 4
+ATTEMPTS = 3  # blocks offered at most, each lost whole or in part by best-effort delivery
+ATTEMPT_STRIDE = 1_000_000_000  # [ns] between attempts' first stamps: past the block's 99 ms
+# [s] after the node resumes, before an unanswered block is judged by its counts: it answers
+# within milliseconds when it got the block; a minute would leave no time to try again.
+BLOCK_WAIT = 15.0
 CONDITIONING = "/ffm_dynamics/conditioning"
 # Reliable, the newest 2000 kept: this process does not take them while it offers, and a
 # reader keeping all would stop acknowledging once full and so hold the node's writer back.
@@ -204,29 +209,49 @@ def test_joint_states_offered_faster_than_ticks_are_each_ticked_shed_or_rejected
 
 def _offer_to_stopped_node(setup):
     """Offer the base states of ``BLOCK`` stamps to the running node, then their joint states
-    while it is stopped; return its counts' change and the stamps of the block's answers once
-    it has taken them all.
+    while it is stopped; return its counts' change, the block's stamps and the stamps of its
+    answers, for the first attempt whose block the node took whole.
 
     The base states go first and are taken before the stop: the backlog under test is the
     joint states'. Offered with them, a resumed node could take a joint state before DDS has
     handed over any base state of the block, pair it with the probe's (stale) and refuse it.
     Every stamp of the block is within the default stale_timeout (0.1 s) of the base states
-    the node keeps."""
-    before = setup.counts()
-    stamps = [T0 + k * 1_000_000 for k in range(BLOCK)]
-    for ns in stamps:
-        setup.offer(ns, joints=False)
-    setup.listener.spin_until(
-        lambda: setup.counts()["base_states_total"] - before["base_states_total"] >= BLOCK,
-        TIMEOUT, f"the block's base states taken\n{setup.output[-3000:]}")
-    os.kill(setup.process.popen.pid, signal.SIGSTOP)
-    try:
+    the node keeps.
+
+    The node's inputs are best effort, and a best-effort reader whose process has not run for
+    a second or more may never get what was written to it meanwhile (Fast DDS 2.14; a
+    reliable reader gets it all): a stop this loaded machine stretches that long can lose
+    part of the block or all of it. Such an attempt, told by its count, is
+    made again with later stamps, up to ``ATTEMPTS`` times."""
+    stops = []
+    for attempt in range(ATTEMPTS):
+        first = T0 + attempt * ATTEMPT_STRIDE
+        before = setup.counts()
+        stamps = [first + k * 1_000_000 for k in range(BLOCK)]
         for ns in stamps:
-            setup.offer(ns, base=False)
-    finally:
-        os.kill(setup.process.popen.pid, signal.SIGCONT)
-    setup.wait_for_answer(stamps[-1])
-    return _delta(before, setup.settled()), stamps, setup.answers_from(T0)
+            setup.offer(ns, joints=False)
+        setup.listener.spin_until(
+            lambda: setup.counts()["base_states_total"] - before["base_states_total"] >= BLOCK,
+            TIMEOUT, f"the block's base states taken\n{setup.output[-3000:]}")
+        stopped = time.monotonic()
+        os.kill(setup.process.popen.pid, signal.SIGSTOP)
+        try:
+            for ns in stamps:
+                setup.offer(ns, base=False)
+        finally:
+            os.kill(setup.process.popen.pid, signal.SIGCONT)
+            stops.append(round(time.monotonic() - stopped, 3))
+        try:
+            setup.listener.spin_until(lambda: stamps[-1] in setup.answers_from(stamps[-1]),
+                                      BLOCK_WAIT, "the answer to the block's newest")
+        except TimeoutError:
+            pass  # the counts tell whether the node got the block, and the checks what it did
+        delta = _delta(before, setup.settled())
+        if delta["joint_states_total"] == BLOCK:
+            return delta, stamps, setup.answers_from(first)
+    pytest.fail(f"no block of {BLOCK} joint states reached the node whole in {ATTEMPTS} "
+                f"attempts (stopped for {stops} s); last counts' change {delta}\n"
+                + setup.output[-3000:])
 
 
 @pytest.mark.parametrize("executor", ["lean", "single_threaded", "events"])
