@@ -219,10 +219,10 @@ def _offer_to_stopped_node(setup):
     the node keeps.
 
     The node's inputs are best effort, and a best-effort reader whose process has not run for
-    a second or more may never get what was written to it meanwhile (Fast DDS 2.14; a
-    reliable reader gets it all): a stop this loaded machine stretches that long can lose
-    part of the block or all of it. Such an attempt, told by its count, is
-    made again with later stamps, up to ``ATTEMPTS`` times."""
+    a few tenths of a second or more may never get what was written to it meanwhile (Fast DDS
+    2.14; a reliable reader gets it all): a stop this loaded machine stretches can lose part
+    of the block or all of it. Such an attempt, told by its count, is made again with later
+    stamps, up to ``ATTEMPTS`` times."""
     stops = []
     for attempt in range(ATTEMPTS):
         first = T0 + attempt * ATTEMPT_STRIDE
