@@ -48,6 +48,11 @@ using Eigen::Index;
 using Eigen::MatrixXd;
 using Eigen::VectorXd;
 using Matrix3 = Eigen::Matrix3d;
+// The argument types of the algorithms Pinocchio's library instantiates
+// (PINOCCHIO_ENABLE_TEMPLATE_INSTANTIATION): passed these, the calls link to its code instead
+// of instantiating each algorithm here again, for every argument type, at every build.
+using VectorRef = Eigen::Ref<const VectorXd>;
+using Matrix6x = pinocchio::Data::Matrix6x;
 using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
 using ffm_blas::Op;
 constexpr Op kN = Op::kPlain, kT = Op::kTransposed;
@@ -462,8 +467,8 @@ public:
   void unavoidable(const bp::object & q_obj, const bp::object & v_obj)
   {
     bp::object q_keep, v_keep;
-    const auto q = read_vector(q_obj.ptr(), model_.nq, q_keep);
-    const auto v = read_vector(v_obj.ptr(), nv_, v_keep);
+    const VectorRef q = read_vector(q_obj.ptr(), model_.nq, q_keep);
+    const VectorRef v = read_vector(v_obj.ptr(), nv_, v_keep);
     pinocchio::crba(model_, data_, q);
     pinocchio::computeCoriolisMatrix(model_, data_, q, v);
     pinocchio::computeCentroidalMapTimeVariation(model_, data_, q, v);
@@ -819,8 +824,9 @@ private:
   // R_eib = J_ei[:3, :3], EE i's rows J_ei - [R_eic; 0] Jcom, and the transport term of
   // d/dt R_eic.
   template <typename Q, typename V>
-  void coordinated_maps(const Q & q, const V & v)
+  void coordinated_maps(const Q & q_in, const V & v_in)
   {
+    const VectorRef q(q_in), v(v_in);
     pinocchio::crba(model_, data_, q);
     mass_matrix_ = data_.M;
     mass_matrix_.triangularView<Eigen::StrictlyLower>() =
@@ -1328,7 +1334,8 @@ private:
   bool freeze_unavailable_ = false, has_pinv_ = false, has_n_prev_ = false;
   bool has_freeze_ = false;
 
-  MatrixXd mass_matrix_, coriolis_, j_e_, dj_e_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
+  MatrixXd mass_matrix_, coriolis_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
+  Matrix6x j_e_, dj_e_;  // EE i's LOCAL Jacobian and its time variation
   MatrixXd r_ec_jcom_, j_pinv_, j_inv_, inv_, m_inv_, m_hat_, c_hat_, work_, c_inner_;
   MatrixXd others_, held_product_, positions_, mdot_;
   MatrixXd n_cur_, n_prev_, n_basis_, k_basis_, z_basis_, z_dot_, alpha_;
