@@ -22,7 +22,13 @@ Gamma_ext_dot against a central difference.
 
 Each figure is the best (lowest) of ``--rounds`` medians of ``--calls`` calls, the rounds of
 all robots interleaved, because the machine is shared: the best round is the one least
-disturbed. Writes bench/results/core.json with the machine (CPU model, cores, 1-minute load).
+disturbed. Each ratio is paired: in a round, a tier's ``step()`` and both floors are called
+in turn, ``BLOCK`` calls at a time, and the round's ratio is the median of the one over the
+median of the other; the ratio given is the median of the rounds'. A shared VM's speed can
+change by half within a second (docs/benchmarks.md: the same ``step()`` 44 or 70-85 us a call
+from one 50 ms stretch to the next, the compiled floor 30 or 44-52 us with it): a ratio of
+figures from different moments measures that, a paired one does not. Writes
+bench/results/core.json with the machine (CPU model, cores, 1-minute load).
 """
 
 import argparse
@@ -44,6 +50,8 @@ from ffm_dynamics_core_cpp import CompiledTick
 TARGET = 1.5
 COMPILED_TARGET = 1.25
 ROUNDS, CALLS = 7, 400
+#: Calls of one figure in a row within a round (see round_medians_us).
+BLOCK = 16
 ROBOTS = ('panda', 'baxter', 'tiago_pro', 'talos')
 BUS = {'base_mass': 100.0, 'base_inertia': [10.0, 10.0, 10.0]}
 THRESHOLDS = SUGGESTED_THRESHOLDS['panda']
@@ -52,15 +60,21 @@ SEARCH = 4000
 RESULTS = Path(__file__).resolve().parent / 'results' / 'core.json'
 
 
-def round_median_us(fn, calls):
-    """The median of ``calls`` per-call timings of ``fn`` [us]."""
+def round_medians_us(fns, calls):
+    """The medians [us] of ``calls`` per-call timings of each of ``fns``, called in turn in
+    blocks of :data:`BLOCK` calls, so that all of them meet the machine in the same state (a
+    block is about a millisecond), each with the caches it warmed (one call each in turn
+    would time every call with the caches of the others)."""
     clock = time.perf_counter_ns
-    timings = np.empty(calls)
-    for k in range(calls):
-        start = clock()
-        fn()
-        timings[k] = (clock() - start) * 1e-3
-    return float(np.median(timings))
+    timings = np.empty((calls, len(fns)))
+    for first in range(0, calls, BLOCK):
+        block = range(first, min(first + BLOCK, calls))
+        for j, fn in enumerate(fns):
+            for k in block:
+                start = clock()
+                fn()
+                timings[k, j] = (clock() - start) * 1e-3
+    return [float(x) for x in np.median(timings, axis=0)]
 
 
 def core_configuration(robot, q_pin):
@@ -207,30 +221,30 @@ def setup(name):
     return fns, sizes, [t.name for t in tiers]
 
 
-def report(name, sizes, tiers, best):
-    """Print one robot's table; return its ratios to the floor (step() and reference)."""
-    floor = best['floor']
+def report(name, sizes, tiers, best, paired):
+    """Print one robot's table; return its ratios to the floor (step() and reference) and to
+    the compiled floor, each the median of its rounds' paired ratios (``paired``, by key)."""
+    ratio = {key: float(np.median(values)) for key, values in paired.items()}
     print(f'\n{name} (n {sizes["n"]}, m {sizes["m"]}, r {sizes["r"]}); tiers reached: '
           + ', '.join(tiers))
-    print(f'{"":<24}{"best [us]":>10}{"x floor":>10}')
-    print(f'{"floor":<24}{floor:>10.1f}{1.0:>10.2f}  (Pinocchio calls + SVDs, from Python)')
-    compiled_floor = best['floor_compiled']
-    print(f'{"compiled floor":<24}{compiled_floor:>10.1f}{compiled_floor / floor:>10.2f}'
-          '  (the same calls and SVDs, in C++)')
+    print(f'{"":<24}{"best [us]":>10}{"x floor":>10}  (x: paired, median of the rounds)')
+    print(f'{"floor":<24}{best["floor"]:>10.1f}{1.0:>10.2f}  (Pinocchio calls + SVDs, '
+          'from Python)')
+    print(f'{"compiled floor":<24}{best["floor_compiled"]:>10.1f}'
+          f'{ratio["floor_compiled"]:>10.2f}  (the same calls and SVDs, in C++)')
     ratios, compiled_ratios, reference_ratios = {}, {}, {}
     for tier in tiers:
-        ratios[tier] = best[tier] / floor
-        compiled_ratios[tier] = best[tier] / compiled_floor
+        ratios[tier] = ratio[tier]
+        compiled_ratios[tier] = ratio['compiled ' + tier]
         verdict = 'ok' if ratios[tier] <= TARGET else f'OVER {TARGET:g}x'
         compiled_verdict = ('ok' if compiled_ratios[tier] <= COMPILED_TARGET
                             else f'OVER {COMPILED_TARGET:g}x')
-        print(f'{"step() " + tier:<24}{best[tier]:>10.1f}{ratios[tier]:>10.2f}  {verdict:<9}'
+        print(f'{"step() " + tier:<24}{best[tier]:>10.1f}{ratios[tier]:>10.2f}  {verdict:<10}'
               f'{compiled_ratios[tier]:.2f}x the compiled floor {compiled_verdict}')
     for tier in tiers:
-        value = best['reference ' + tier]
-        reference_ratios[tier] = value / floor
-        print(f'{"NumPy " + tier:<24}{value:>10.1f}{reference_ratios[tier]:>10.2f}'
-              '  (ReferenceCore.step())')
+        reference_ratios[tier] = ratio['reference ' + tier]
+        print(f'{"NumPy " + tier:<24}{best["reference " + tier]:>10.1f}'
+              f'{reference_ratios[tier]:>10.2f}  (ReferenceCore.step())')
     if 'fd' in best:
         analytic = best['dot_pin'] - best['map'] + best[tiers[0]] - best.get('FROZEN', 0.0)
         print(f'{"Gamma_ext_dot FD":<24}{best["fd"]:>10.1f}'
@@ -238,7 +252,31 @@ def report(name, sizes, tiers, best):
         if 'FROZEN' in best:
             print(f'{"Gamma_ext_dot analytic":<24}{analytic:>10.1f}'
                   '  (time-variation calls beyond the map, + step() EXACT - FROZEN)')
-    return ratios, compiled_ratios, reference_ratios
+    return ratios, compiled_ratios, reference_ratios, ratio['floor_compiled']
+
+
+def time_round(fns, tiers, calls, medians, paired):
+    """One round of one robot: each tier's step() paired with both floors, each reference
+    step() with the floor, the other figures alone; appends to ``medians`` (by key, [us]) and
+    to ``paired`` (by ratio: the tier, 'compiled ' + tier, 'reference ' + tier and
+    'floor_compiled', each over the floor it was called beside)."""
+    floor, compiled = fns['floor'], fns['floor_compiled']
+    for tier in tiers:
+        step_us, floor_us, compiled_us = round_medians_us((fns[tier], floor, compiled), calls)
+        medians[tier].append(step_us)
+        medians['floor'].append(floor_us)
+        medians['floor_compiled'].append(compiled_us)
+        paired[tier].append(step_us / floor_us)
+        paired['compiled ' + tier].append(step_us / compiled_us)
+        paired['floor_compiled'].append(compiled_us / floor_us)
+    for tier in tiers:
+        key = 'reference ' + tier
+        step_us, floor_us = round_medians_us((fns[key], floor), calls)
+        medians[key].append(step_us)
+        medians['floor'].append(floor_us)
+        paired[key].append(step_us / floor_us)
+    for key in fns.keys() & {'fd', 'dot_pin', 'map'}:
+        medians[key].extend(round_medians_us((fns[key],), calls))
 
 
 def main(argv=None):
@@ -263,24 +301,28 @@ def main(argv=None):
     at_start = machine()
     robots = {name: setup(name) for name in args.robots}
     medians = {name: {key: [] for key in fns} for name, (fns, _, _) in robots.items()}
+    paired = {name: {key: [] for key in ('floor_compiled', *tiers, *(
+        f'{kind} {tier}' for kind in ('compiled', 'reference') for tier in tiers))}
+        for name, (_, _, tiers) in robots.items()}
     for _ in range(args.rounds):
-        for name, (fns, _, _) in robots.items():
-            for key, fn in fns.items():
-                medians[name][key].append(round_median_us(fn, args.calls))
+        for name, (fns, _, tiers) in robots.items():
+            time_round(fns, tiers, args.calls, medians[name], paired[name])
     at_end = machine()
     print(f'ffm_dynamics core bench: on a 100 kg bus; each figure the best of {args.rounds} '
-          f'medians of {args.calls} calls, same run')
+          f'medians of {args.calls} calls, each ratio the median of the rounds\' paired ones, '
+          'same run')
     print(f'machine: {at_start["cpu"]}, {at_start["cores"]} cores, 1-minute load '
           f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
     out, met, compiled_met = {}, True, True
     for name, (_, sizes, tiers) in robots.items():
-        best = {key: min(values) for key, values in medians[name].items()}
-        ratios, compiled_ratios, reference_ratios = report(name, sizes, tiers, best)
+        best = {key: min(values) for key, values in medians[name].items() if values}
+        ratios, compiled_ratios, reference_ratios, compiled_floor_ratio = report(
+            name, sizes, tiers, best, paired[name])
         met = met and max(ratios.values()) <= TARGET
         compiled_met = compiled_met and max(compiled_ratios.values()) <= COMPILED_TARGET
         out[name] = {**sizes, 'tiers': tiers, 'best_us': best, 'round_medians_us':
-                     medians[name], 'ratio_to_floor': ratios,
-                     'compiled_floor_ratio': best['floor_compiled'] / best['floor'],
+                     medians[name], 'round_ratios': paired[name], 'ratio_to_floor': ratios,
+                     'compiled_floor_ratio': compiled_floor_ratio,
                      'ratio_to_compiled_floor': compiled_ratios,
                      'reference_ratio_to_floor': reference_ratios}
     print(f'\ntarget: step() at most {TARGET:g}x the floor for every robot and tier: '
