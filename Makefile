@@ -52,11 +52,12 @@ $(BUILD_STAMP): $(VENV_STAMP) $(WS_SOURCES) tools/check_toolchain.sh
 
 # Test files run in TEST_JOBS processes (pytest-xdist), a file's tests in one of them (module
 # fixtures start their nodes once); most tests wait on DDS and child processes, so even two
-# cores run two files at once. TEST_JOBS=1: one process. PYTEST_ARGS naming test paths
-# (tests/...) runs those only; otherwise the whole suite.
+# cores run two files at once, the longest first (tests/conftest.py). TEST_JOBS=1: one
+# process. PYTEST_ARGS naming test paths (tests/...) runs those only; otherwise the suite.
 test: $(BUILD_STAMP)
 	$(ENV) python -m pytest $(if $(filter tests%,$(PYTEST_ARGS)),,tests) \
-		$(if $(filter-out 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadfile) $(PYTEST_ARGS)
+		$(if $(filter-out 1,$(TEST_JOBS)),-n $(TEST_JOBS) --dist loadfile --no-loadscope-reorder) \
+		$(PYTEST_ARGS)
 
 # Its own environment and build, from nothing; needs neither .venv nor the colcon workspace.
 test-compat:

@@ -28,3 +28,18 @@ os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 def tests_dir() -> str:
     """This folder: the working directory of child processes that import the helpers."""
     return str(pathlib.Path(__file__).parent)
+
+
+def _length(item) -> float:
+    """The seconds of worker time a ``long`` marker gives its file (0 unmarked)."""
+    marker = item.get_closest_marker("long")
+    return marker.args[0] if marker else 0.0
+
+
+def pytest_collection_modifyitems(config, items):
+    """The files marked ``long`` first, the longest first, the rest in their order. ``make
+    test`` hands whole files to its workers in the order of this list, each worker holding the
+    next one while it runs one (pytest-xdist's ``--dist loadfile --no-loadscope-reorder``): a
+    file of minutes started last would run on alone after the others have finished, and two
+    of the longest given to one worker would leave the other with the rest."""
+    items.sort(key=lambda item: -_length(item))

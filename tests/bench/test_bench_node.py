@@ -13,6 +13,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.long(240)
+
 BENCH = Path(__file__).resolve().parents[2] / "bench" / "bench_node.py"
 SERVERS = {"normal": ["relay", "dynamics", "dynamics_single_threaded", "dynamics_events"],
            "tuned": ["relay", "dynamics"]}

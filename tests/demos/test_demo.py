@@ -18,6 +18,8 @@ import pytest
 
 from helpers.processes import Process
 
+pytestmark = pytest.mark.long(65)
+
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -27,7 +27,7 @@ pytest.importorskip('ffm_dynamics_msgs', reason='needs the built workspace (make
 # A run takes as long as this process needs to read it (the loop waits for it): well under a
 # minute on a quiet two-core machine, four beside builds and busy processes. The timeout of each
 # test, which includes its module fixture's run, only catches a hang.
-pytestmark = pytest.mark.timeout(600)
+pytestmark = [pytest.mark.timeout(600), pytest.mark.long(205)]
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped, WrenchStamped  # noqa: E402

@@ -28,6 +28,8 @@ from helpers.listener import Listener  # noqa: E402
 from helpers.node_driver import CONFIG, dynamics_node_command  # noqa: E402
 from helpers.processes import Process, python_module  # noqa: E402
 
+pytestmark = pytest.mark.long(110)
+
 
 @pytest.fixture
 def saved_handlers():
