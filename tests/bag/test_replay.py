@@ -72,16 +72,21 @@ def test_replayed_fixture_gives_the_node_outputs_of_the_offline_analysis(analyze
     replay = None
     try:
         # The node's side of the new match can trail the replayer's by more than the default
-        # 0.5 s settle on a loaded machine (the first samples were then lost): 2 s.
+        # 0.5 s settle on a loaded machine (the first samples were then lost): 2 s. At a
+        # quarter of the fixture's 250 Hz: the node's outputs are reliable with depth 100, so
+        # a reader whose process gets no CPU for longer than 100 outputs take loses some (at
+        # the full rate, 2 of 1251 in one CI run on a loaded machine); 100 outputs are then
+        # 1.6 s, and this process reads the outputs as they come.
         replay = Process([console_script("ffm-replay"), FIXTURE, "--wait-for-subscribers", "1",
-                          "--settle", "2"])
+                          "--settle", "2", "--rate", "0.25"])
         joints = len(analyzed["inputs"]["/joint_states"])
         probes = driver.probe_ticks()
         try:
             for name in OUTPUTS:
                 # The probes' answers all came in during the replayer's 2 s settle. The wait
-                # is for every answer; its timeout only catches a hang: this process reads the
-                # 3 x 1251 outputs in Python, a minute's work on two cores shared with builds.
+                # is for every answer; its timeout only catches a hang (20 s of replay; this
+                # process reads the 3 x 1251 outputs in Python, a minute's work on two cores
+                # shared with builds).
                 driver.listener.spin_until(
                     lambda n=name: sum(stamp_ns(m) != driver.probe_ns
                                        for m in driver.outputs(n)) >= joints, 180.0,
