@@ -36,6 +36,7 @@ import json
 import platform
 import sys
 import time
+from collections import defaultdict
 from pathlib import Path
 
 import numpy as np
@@ -300,10 +301,8 @@ def main(argv=None):
             parser.error(f'--robots {name}: one of {", ".join(ROBOTS)}')
     at_start = machine()
     robots = {name: setup(name) for name in args.robots}
-    medians = {name: {key: [] for key in fns} for name, (fns, _, _) in robots.items()}
-    paired = {name: {key: [] for key in ('floor_compiled', *tiers, *(
-        f'{kind} {tier}' for kind in ('compiled', 'reference') for tier in tiers))}
-        for name, (_, _, tiers) in robots.items()}
+    medians = {name: defaultdict(list) for name in robots}
+    paired = {name: defaultdict(list) for name in robots}
     for _ in range(args.rounds):
         for name, (fns, _, tiers) in robots.items():
             time_round(fns, tiers, args.calls, medians[name], paired[name])
@@ -315,7 +314,7 @@ def main(argv=None):
           f'{at_start["load_1min"]:.1f} at the start, {at_end["load_1min"]:.1f} at the end')
     out, met, compiled_met = {}, True, True
     for name, (_, sizes, tiers) in robots.items():
-        best = {key: min(values) for key, values in medians[name].items() if values}
+        best = {key: min(values) for key, values in medians[name].items()}
         ratios, compiled_ratios, reference_ratios, compiled_floor_ratio = report(
             name, sizes, tiers, best, paired[name])
         met = met and max(ratios.values()) <= TARGET

@@ -385,8 +385,7 @@ public:
 
   // The stages of one tick at (q, v) and the tier's count advanced, as both step and step_cdr
   // run them; whether the tick is frozen.
-  template <typename Q, typename V>
-  bool run_stages(const Q & q, const V & v)
+  bool run_stages(const VectorRef & q, const VectorRef & v)
   {
     coordinated_maps(q, v);
     conditioning();
@@ -823,10 +822,8 @@ private:
   // Gamma_dot from Jcom = Ag[:3] / m and the LOCAL EE Jacobians, R_wb = Jcom[:, :3],
   // R_eib = J_ei[:3, :3], EE i's rows J_ei - [R_eic; 0] Jcom, and the transport term of
   // d/dt R_eic.
-  template <typename Q, typename V>
-  void coordinated_maps(const Q & q_in, const V & v_in)
+  void coordinated_maps(const VectorRef & q, const VectorRef & v)
   {
-    const VectorRef q(q_in), v(v_in);
     pinocchio::crba(model_, data_, q);
     mass_matrix_ = data_.M;
     mass_matrix_.triangularView<Eigen::StrictlyLower>() =
