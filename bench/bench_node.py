@@ -38,14 +38,16 @@ payloads made once, of the node's output sizes, so that node / I/O relay is the 
 work (targets ``IO_TARGETS``); an overload run, joint states at ``OVERLOAD_RATE`` with the
 default ``backlog`` (newest) beside ``backlog: all`` (target: p99 of the served ticks under
 ``OVERLOAD_P99_MS`` at delivery, DDS's reception in the receiver, whose own callback may lag
-behind it: both are printed); and the first ``FIRST_SECONDS`` after the load starts, with no
+behind it: both are printed), the load and the receiver under SCHED_FIFO
+(``INSTRUMENT_PRIORITY``) where this machine allows it, the node not, and once more with
+the instruments at normal priority; and the first ``FIRST_SECONDS`` after the load starts, with no
 warm-up, relay, I/O relay and node side by side (the largest latency in each
 ``PROFILE_STEP``, how many were answered and the largest gap between two outputs). The
 steady-rate and first-seconds node runs use ``backlog: all``, ticking every input as the
 relays answer each.
 The exit status is 1 when a target (the I/O ratios, the overload p99, memory) is missed.
 Writes bench/results/node.json (``--results``; node_ROBOT.json for another ``--robot``), with
-the machine (CPU model, cores, load). At the defaults, about eight minutes.
+the machine (CPU model, cores, load). At the defaults, about nine minutes.
 
 ``--robot NAME`` (a robot by name, as the node's ``robot`` parameter takes it; default the
 panda) runs the node on that robot with its ``config/NAME.yaml`` when there is one (else
@@ -105,6 +107,13 @@ IO_TARGETS = {'cpu_ms_per_tick': 1.3, 'p50_ms': 1.5, 'p99_ms': 1.5}
 OVERLOAD_RATE = 5000.0
 OVERLOAD_SECONDS = 5.0
 OVERLOAD_P99_MS = 20.0
+# SCHED_FIFO priority of the instruments (the load and the receiver) in the overload run, as a
+# robot runs its sensor driver and its controller, while the node keeps normal scheduling.
+# Starved at normal priority, the receiver's reading of the node's outputs falls behind: a
+# sample then lost from Fast DDS's shared memory holds every later one of the reliable reader
+# until it is repaired, 25-65 ms, which was the whole tail measured (docs/benchmarks.md, "A
+# starved subscriber"). The run with the instruments at normal priority is printed beside it.
+INSTRUMENT_PRIORITY = 20
 # [s] of the first-seconds run: no warm-up, the window starts at the load's first message.
 FIRST_SECONDS = 3.0
 # [s] between two samples of the server's CPU time and memory by the receiver.
@@ -140,11 +149,14 @@ def load_arguments(robot):
             ','.join(repr(q) for q in arm_configuration(robot))]
 
 
-def publish(rate, seconds, start_delay, warmup, base_frame, joint_names, q_arm):
+def publish(rate, seconds, start_delay, warmup, base_frame, joint_names, q_arm, priority=0):
     """The load: base_state (child frame ``base_frame``) and joint_states (``joint_names``
     about ``q_arm``) at ``rate`` for ``warmup`` + ``seconds``, paced by deadline; prints how
     many of the measured window it sent, the stamp [ns] of the first, and how many slots of it
-    were dropped (the load stalled, see ``MAX_BEHIND``)."""
+    were dropped (the load stalled, see ``MAX_BEHIND``). ``priority`` > 0: all its threads
+    (the DDS ones too, made after) under SCHED_FIFO at that priority."""
+    if priority and (refused := set_fifo_priority(priority)):
+        sys.exit(f'load: {refused}')
     rclpy.init()
     node = rclpy.create_node('ffm_bench_load')
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
@@ -341,9 +353,11 @@ def _usage(samples, receipts_ns, start_ns):
             'rss_start_mb': rss0 / 1024.0, 'rss_end_mb': rss1 / 1024.0}
 
 
-def measure(server_args, rate, seconds, full_output, load_args, warmup=WARMUP):
+def measure(server_args, rate, seconds, full_output, load_args, warmup=WARMUP,
+            instrument_priority=0):
     """Run the load (``load_args``: :func:`load_arguments`) against one server; return its
-    figures. Both children end in any case.
+    figures. Both children end in any case. ``instrument_priority`` > 0: the load and this
+    process's receiving under SCHED_FIFO at that priority (the server keeps normal scheduling).
 
     Only the outputs of joint states after the first ``warmup`` seconds count (the first
     ones meet the start-up of DDS: a reliable match still being completed, the one-off hold
@@ -359,7 +373,7 @@ def measure(server_args, rate, seconds, full_output, load_args, warmup=WARMUP):
         load, received, samples = _receive(
             context, server, rate, seconds, full_output,
             lambda: _child([__file__, 'publish', str(rate), str(seconds), str(warmup),
-                            *load_args]))
+                            *load_args, str(instrument_priority)]), instrument_priority)
         load_output = _stop(load)
     finally:
         if load is not None:
@@ -395,9 +409,12 @@ def measure(server_args, rate, seconds, full_output, load_args, warmup=WARMUP):
             **_usage(samples, receipts, first_stamp_ns)}
 
 
-def _receive(context, server, rate, seconds, full_output, start_load):
+def _receive(context, server, rate, seconds, full_output, start_load, priority=0):
     """Receive the server's outputs while the load runs; return (load process, [(stamp [ns],
     latency [ns], delivery latency [ns])], the server's samples of :class:`_ProcessProbe`).
+    ``priority`` > 0: every thread of this process under SCHED_FIFO at that priority while it
+    receives (after the children are started, so that they do not inherit it), then normal
+    scheduling again.
     Latency runs from the stamp to this process's callback; delivery latency to DDS's
     reception of the sample in this process (its ``received_timestamp``), before it waits for
     the callback: the part that is the server's and the transport's, not this instrument's.
@@ -442,9 +459,24 @@ def _receive(context, server, rate, seconds, full_output, start_load):
             drain_end.append(now + 1.0)
         return now >= drain_end[0]
     gc.freeze()
-    spin_with_fast_inputs(node, subscriptions, _Until(done), wake_on=subscriptions[:1])
+    if priority and (refused := set_fifo_priority(priority)):
+        raise RuntimeError(f'receiver: {refused}')
+    try:
+        spin_with_fast_inputs(node, subscriptions, _Until(done), wake_on=subscriptions[:1])
+    finally:
+        if priority:
+            _normal_scheduling()
     node.destroy_node()
     return load, latencies, probe.samples
+
+
+def _normal_scheduling():
+    """Every thread of this process back under SCHED_OTHER (from :func:`set_fifo_priority`)."""
+    for tid in (int(t) for t in os.listdir('/proc/self/task')):
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+        except ProcessLookupError:
+            continue  # a thread that ended meanwhile
 
 
 def _tune(priority, cpu_latency):
@@ -473,7 +505,8 @@ def _refusal(priority, cpu_latency):
 LABELS = {'relay': 'relay (base)', 'dynamics': 'dynamics lean',
           'dynamics_single_threaded': 'dyn. single_thr', 'dynamics_events': 'dynamics events',
           'io_relay_lean': 'I/O relay lean', 'io_relay_single_threaded': 'I/O relay s_thr',
-          'io_relay_events': 'I/O relay events', 'dynamics_all': 'dyn. lean, all'}
+          'io_relay_events': 'I/O relay events', 'dynamics_all': 'dyn. lean, all',
+          'dynamics_plain': 'dyn. instr. norm'}
 #: The node's row measured against each I/O relay's in the I/O run.
 IO_PAIRS = {f'io_relay_{executor}': 'dynamics' if executor == 'lean' else f'dynamics_{executor}'
             for executor in EXECUTORS}
@@ -501,11 +534,14 @@ def _io_table(verdicts):
     return all(verdict['met'] for verdict in verdicts.values())
 
 
-def _overload_table(rows):
+def _overload_table(rows, instrument_priority):
     """Print the overload run: the served ticks' latency with each backlog; return whether
     the default's p99 is under the target."""
-    print(f'\noverload: joint states at {OVERLOAD_RATE:g} Hz, all '
-          'outputs subscribed')
+    instruments = (f'under SCHED_FIFO {instrument_priority}' if instrument_priority else
+                   'at normal priority')
+    print(f'\noverload: joint states at {OVERLOAD_RATE:g} Hz, all outputs subscribed; the '
+          f'load and the receiver {instruments} but in the last row, the node at normal '
+          'priority')
     print(f'{"":16}{"sent":>7}{"served":>8}{"not served":>11}{"p50 ms":>9}{"p99 ms":>9}'
           f'{"max ms":>9}{"delivered p50":>15}{"p99":>8}')
     for key, r in rows.items():
@@ -621,6 +657,9 @@ def main():
         priority, refusals = 0, refusals + [refused]
     if latency >= 0 and (refused := _refusal(0, latency)):
         latency, refusals = -1, refusals + [refused]
+    if instrument_refusal := _refusal(INSTRUMENT_PRIORITY, -1):
+        refusals.append(f'the overload run\'s instruments at normal priority: '
+                        f'{instrument_refusal}')
     tuning = ([f'SCHED_FIFO {priority}'] if priority else []) + (
         [f'cpu_dma_latency {latency} us'] if latency >= 0 else [])
     if tuning:
@@ -650,13 +689,18 @@ def main():
     results['io'] = {**rows, 'verdicts': verdicts}
     io_met = _io_table(verdicts)
     overload_seconds = min(OVERLOAD_SECONDS, args.seconds)
+    instruments = 0 if instrument_refusal else INSTRUMENT_PRIORITY
     rows = {'dynamics': measure(node_args, OVERLOAD_RATE, overload_seconds, full_output=True,
-                                load_args=load_args),
+                                load_args=load_args, instrument_priority=instruments),
             'dynamics_all': measure([*node_args, '-p', 'backlog:=all'], OVERLOAD_RATE,
-                                    overload_seconds, full_output=True, load_args=load_args)}
-    overload_met = _overload_table(rows)
+                                    overload_seconds, full_output=True, load_args=load_args,
+                                    instrument_priority=instruments)}
+    if instruments:
+        rows['dynamics_plain'] = measure(node_args, OVERLOAD_RATE, overload_seconds,
+                                         full_output=True, load_args=load_args)
+    overload_met = _overload_table(rows, instruments)
     results['overload'] = {**rows, 'rate_hz': OVERLOAD_RATE, 'p99_target_ms': OVERLOAD_P99_MS,
-                           'met': overload_met}
+                           'instrument_priority': instruments, 'met': overload_met}
     first = min(FIRST_SECONDS, args.seconds)
     rows = {'relay': measure([script, 'relay', '0', '-1'], args.rate, first,
                              full_output=False, load_args=load_args, warmup=0.0),
@@ -688,7 +732,7 @@ if __name__ == '__main__':
         publish(float(sys.argv[2]), float(sys.argv[3]), start_delay=1.0,
                 warmup=float(sys.argv[4]), base_frame=sys.argv[5],
                 joint_names=sys.argv[6].split(','),
-                q_arm=[float(q) for q in sys.argv[7].split(',')])
+                q_arm=[float(q) for q in sys.argv[7].split(',')], priority=int(sys.argv[8]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'relay':
         relay(int(sys.argv[2]), int(sys.argv[3]))
     elif len(sys.argv) > 1 and sys.argv[1] == 'io_relay':

@@ -66,8 +66,15 @@ def test_node_bench_compares_the_serving_loops_and_writes_its_figures(tmp_path):
     # The first second of a new match: its first samples may be lost, so only its profile.
     for server in ("relay", "io_relay_lean", "dynamics"):
         assert len(figures["first_seconds"][server]["max_ms_by_step"]) == 4
-    for server in ("dynamics", "dynamics_all"):
-        assert figures["overload"][server]["received"] > 0
+    # The overload run's instruments under SCHED_FIFO where the machine allows it (root), and
+    # then once more at normal priority; else at normal priority only, and the bench says so.
+    overload = figures["overload"]
+    assert overload["instrument_priority"] in (0, 20)
+    plain = ["dynamics_plain"] if overload["instrument_priority"] else []
+    if not plain:
+        assert "not tuned: the overload run's instruments at normal priority" in done.stdout
+    for server in ["dynamics", "dynamics_all", *plain]:
+        assert overload[server]["received"] > 0, (server, done.stdout)
     verdict = "PASS" if memory["growth_mb"] < memory["limit_mb"] else "FAIL"
     assert f"(limit 5 MB): {verdict}" in done.stdout
     assert memory["passed"] == (verdict == "PASS")
