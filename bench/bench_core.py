@@ -14,7 +14,7 @@ the held product (values); for r > 1 the r x r polar factor of the continuity ru
 the compiled tick; the target is TARGET x the floor in every tier the robot reaches among
 random configurations. The compiled floor is the same work inside the compiled tick
 (``CompiledTick.unavoidable``: the Pinocchio calls and the SVDs, of the matrices of a tick at
-the same state; its r x r one is then the identity's, a little cheaper than a running tick's),
+the same state, its r x r one of the continuity rule's N_hat^T N_prev as a running tick's),
 what is left once no Python is called per step; the target of issue 19 is step() at most
 COMPILED_TARGET x the compiled floor in every tier. Both targets set the exit status. Also
 reported: the NumPy reference's step() (``ReferenceCore``); for the panda, the analytic
@@ -214,7 +214,10 @@ def setup(name):
     compiled.set_thresholds(THRESHOLDS['sigma_c2'], THRESHOLDS['sigma_c3'],
                             THRESHOLDS['lambda_j'], 0.0)
     q0_pin = robot.pinocchio_configuration(q0)
-    compiled.step(q0_pin, v0)  # the matrices its floor's SVDs take
+    # The matrices its floor's SVDs take; twice, so that the continuity rule's r x r one is
+    # of a basis continued, as every tick's but the first.
+    compiled.step(q0_pin, v0)
+    compiled.step(q0_pin, v0)
     fns['floor_compiled'] = lambda: compiled.unavoidable(q0_pin, v0)
     if robot.m == 1 and robot.r == 1:
         fns.update(gamma_ext_dot_fns(robot, q0_pin, v0, tick.n_hat))

@@ -387,6 +387,7 @@ public:
   // run them; whether the tick is frozen.
   bool run_stages(const VectorRef & q, const VectorRef & v)
   {
+    alpha_decomposed_ = false;
     coordinated_maps(q, v);
     conditioning();
     ee_conditioning();
@@ -461,8 +462,9 @@ public:
   // The part of a tick no implementation avoids, all in C++: the Pinocchio calls at (q, v)
   // and the SVDs a tick needs, of the last tick's matrices: J_oplus and Gamma; for m > 1 each
   // EE's block, the other EEs' rows and the held product (ee_conditioning); for r > 1 the
-  // r x r one of the continuity rule. What `make bench` reports as the compiled floor; it
-  // rewrites only what a tick rewrites before reading it.
+  // r x r one of the continuity rule, of N_hat^T N_prev (the identity before a tick had a
+  // basis to continue), and in the frozen tier alpha's too. What `make bench` reports as the
+  // compiled floor; it rewrites only what a tick rewrites before reading it.
   void unavoidable(const bp::object & q_obj, const bp::object & v_obj)
   {
     bp::object q_keep, v_keep;
@@ -481,7 +483,10 @@ public:
       ee_conditioning();
     }
     if (r_ > 1) {
-      svd_r_.compute(alpha_);
+      svd_r_.compute(cross_.rows() == r_ ? cross_ : alpha_);
+      if (tier_ == kFrozen) {
+        svd_r_.compute(alpha_);
+      }
     }
   }
 
@@ -957,6 +962,7 @@ private:
   void rotate_by_polar(const MatrixXd & a)
   {
     svd_r_.compute(a);
+    alpha_decomposed_ = false;
     product_.into(polar_, svd_r_.u(), kN, svd_r_.vt(), kN);
     product_.into(n_work_, n_cur_, kN, polar_, kN);
     n_cur_.swap(n_work_);
@@ -1016,6 +1022,7 @@ private:
         alpha_sigma_ = std::abs(alignment_);
       } else {
         svd_r_.compute(alpha_);
+        alpha_decomposed_ = true;
         alpha_sigma_ = alignment_ = svd_r_.s()(r_ - 1);
       }
       return;
@@ -1087,8 +1094,11 @@ private:
     if (r_ > 0) {
       auto p_zeta = inv_.block(6, g_, n_, r_);
       if (tier_now_ == kFrozen) {
-        // alpha^-1 with its singular values raised to INVERSE_FLOOR.
-        svd_r_.compute(alpha_);
+        // alpha^-1 with its singular values raised to INVERSE_FLOOR, from the SVD that
+        // self_motion_ruler made of it (r > 1).
+        if (!alpha_decomposed_) {
+          svd_r_.compute(alpha_);
+        }
         const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
         u_gain_.noalias() = svd_r_.u() * gain.asDiagonal();
         product_.into(polar_, svd_r_.vt(), kT, u_gain_, kT);
@@ -1329,6 +1339,8 @@ private:
   double sigma_c2_ = 0.0, sigma_c3_ = 0.0, lambda_j_ = 1.0, hysteresis_ = 0.0;
   int tier_ = -1, ticks_in_tier_ = 0, tier_now_ = kExact;
   bool freeze_unavailable_ = false, has_pinv_ = false, has_n_prev_ = false;
+  // Whether svd_r_ holds this tick's SVD of alpha_ (a frozen tick with r > 1).
+  bool alpha_decomposed_ = false;
   bool has_freeze_ = false;
 
   MatrixXd mass_matrix_, coriolis_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
