@@ -126,7 +126,9 @@ def test_ctrl_c_stops_the_demo_and_its_nodes(tmp_path, params_file):
                     str(tmp_path / "plots"), "--params-file", str(params_file)])
     try:
         deadline = time.monotonic() + 120  # only a hang: start-up of both nodes, loaded
-        while "sigma_G" not in demo.output:
+        # A second of outputs counted (a rate above 0): whole ticks to plot have arrived, which
+        # the first Conditioning alone does not promise.
+        while not re.search(r"\s[1-9]\d* ticks/s  sigma_G", demo.output):
             assert time.monotonic() < deadline, demo.output
             assert demo.popen.poll() is None, demo.output
             time.sleep(0.2)

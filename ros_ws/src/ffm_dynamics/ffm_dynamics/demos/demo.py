@@ -149,10 +149,14 @@ class Monitor:
         return sorted({Tier(row[2]).name for row in self.conditioning.values()},
                       key=lambda name: Tier[name])
 
+    def complete_stamps(self):
+        """The stamps [ns], ascending, of the ticks whose three outputs arrived."""
+        return sorted(set(self.conditioning) & set(self.n_hat) & set(self.zeta))
+
     def save_plots(self, directory):
         """The plots of :mod:`ffm_dynamics.figures.plots` over the ticks whose three outputs
-        arrived."""
-        stamps = sorted(set(self.conditioning) & set(self.n_hat) & set(self.zeta))
+        arrived (:meth:`complete_stamps`, at least one)."""
+        stamps = self.complete_stamps()
         rows = np.array([self.conditioning[s] for s in stamps])
         t = (np.array(stamps) - stamps[0]) * 1e-9
         held = np.array([self.held[s] for s in stamps]).reshape(len(stamps), -1)
@@ -302,11 +306,23 @@ def main(argv=None):
         if demo.interrupted:
             print('\ninterrupted: stopping the nodes', flush=True)
         demo.stop()
-    monitor = demo.monitor
-    if monitor is None or not monitor.conditioning:
-        print('ffm-demo: the dynamics node published nothing', file=sys.stderr)
+    return finish(demo.monitor, demo.interrupted, demo.args.output)
+
+
+def finish(monitor, interrupted, output):
+    """Write the plots of a run that has ended into ``output``; return the exit status. A
+    run stopped by the user (``interrupted``) before a tick's three outputs arrived ends
+    with status 0 and no plots; one that ran its time without ends with status 1."""
+    stamps = [] if monitor is None else monitor.complete_stamps()
+    if not stamps:
+        what = ('published nothing' if monitor is None or not monitor.conditioning else
+                'published no tick whose three outputs all arrived')
+        if interrupted:
+            print(f'ffm-demo: interrupted before the dynamics node {what}: no plots')
+            return 0
+        print(f'ffm-demo: the dynamics node {what}', file=sys.stderr)
         return 1
-    paths = monitor.save_plots(demo.args.output)
+    paths = monitor.save_plots(output)
     print(f'\n{monitor.count} ticks, tiers seen: {", ".join(monitor.tiers_seen())}')
     for path in paths:
         print(f'wrote {path}')
