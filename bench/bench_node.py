@@ -109,10 +109,11 @@ OVERLOAD_SECONDS = 5.0
 OVERLOAD_P99_MS = 20.0
 # SCHED_FIFO priority of the instruments (the load and the receiver) in the overload run, as a
 # robot runs its sensor driver and its controller, while the node keeps normal scheduling.
-# Starved at normal priority, the receiver's reading of the node's outputs falls behind: a
-# sample then lost from Fast DDS's shared memory holds every later one of the reliable reader
-# until it is repaired, 25-65 ms, which was the whole tail measured (docs/benchmarks.md, "A
-# starved subscriber"). The run with the instruments at normal priority is printed beside it.
+# Starved at normal priority, the receiver's reading of the node's outputs falls behind and
+# its reliable reader then gets them in batches 25-65 ms late (as when a sample lost from Fast
+# DDS's shared memory holds every later one until it is repaired), which was the whole tail
+# measured (docs/benchmarks.md, "A starved subscriber"). The run with the instruments at
+# normal priority is printed beside it.
 INSTRUMENT_PRIORITY = 20
 # [s] of the first-seconds run: no warm-up, the window starts at the load's first message.
 FIRST_SECONDS = 3.0
