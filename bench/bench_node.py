@@ -538,11 +538,10 @@ def _io_table(verdicts):
 def _overload_table(rows, instrument_priority):
     """Print the overload run: the served ticks' latency with each backlog; return whether
     the default's p99 is under the target."""
-    instruments = (f'under SCHED_FIFO {instrument_priority}' if instrument_priority else
-                   'at normal priority')
+    instruments = (f'under SCHED_FIFO {instrument_priority} but in the last row'
+                   if instrument_priority else 'at normal priority')
     print(f'\noverload: joint states at {OVERLOAD_RATE:g} Hz, all outputs subscribed; the '
-          f'load and the receiver {instruments} but in the last row, the node at normal '
-          'priority')
+          f'load and the receiver {instruments}, the node at normal priority')
     print(f'{"":16}{"sent":>7}{"served":>8}{"not served":>11}{"p50 ms":>9}{"p99 ms":>9}'
           f'{"max ms":>9}{"delivered p50":>15}{"p99":>8}')
     for key, r in rows.items():

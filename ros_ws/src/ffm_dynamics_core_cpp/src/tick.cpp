@@ -387,7 +387,6 @@ public:
   // run them; whether the tick is frozen.
   bool run_stages(const VectorRef & q, const VectorRef & v)
   {
-    alpha_decomposed_ = false;
     coordinated_maps(q, v);
     conditioning();
     ee_conditioning();
@@ -962,7 +961,6 @@ private:
   void rotate_by_polar(const MatrixXd & a)
   {
     svd_r_.compute(a);
-    alpha_decomposed_ = false;
     product_.into(polar_, svd_r_.u(), kN, svd_r_.vt(), kN);
     product_.into(n_work_, n_cur_, kN, polar_, kN);
     n_cur_.swap(n_work_);
@@ -1022,7 +1020,6 @@ private:
         alpha_sigma_ = std::abs(alignment_);
       } else {
         svd_r_.compute(alpha_);
-        alpha_decomposed_ = true;
         alpha_sigma_ = alignment_ = svd_r_.s()(r_ - 1);
       }
       return;
@@ -1094,9 +1091,9 @@ private:
     if (r_ > 0) {
       auto p_zeta = inv_.block(6, g_, n_, r_);
       if (tier_now_ == kFrozen) {
-        // alpha^-1 with its singular values raised to INVERSE_FLOOR, from the SVD that
-        // self_motion_ruler made of it (r > 1).
-        if (!alpha_decomposed_) {
+        // alpha^-1 with its singular values raised to INVERSE_FLOOR. For r > 1 svd_r_ holds
+        // alpha's SVD already: self_motion_ruler's frozen branch made it last, just before.
+        if (r_ == 1) {
           svd_r_.compute(alpha_);
         }
         const VectorXd gain = svd_r_.s().cwiseMax(kInverseFloor).cwiseInverse();
@@ -1339,8 +1336,6 @@ private:
   double sigma_c2_ = 0.0, sigma_c3_ = 0.0, lambda_j_ = 1.0, hysteresis_ = 0.0;
   int tier_ = -1, ticks_in_tier_ = 0, tier_now_ = kExact;
   bool freeze_unavailable_ = false, has_pinv_ = false, has_n_prev_ = false;
-  // Whether svd_r_ holds this tick's SVD of alpha_ (a frozen tick with r > 1).
-  bool alpha_decomposed_ = false;
   bool has_freeze_ = false;
 
   MatrixXd mass_matrix_, coriolis_, gamma_ext_, gamma_ext_dot_, jb0_, jb1_;
