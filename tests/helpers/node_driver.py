@@ -13,7 +13,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from ffm_dynamics_msgs.msg import Conditioning, ReducedDynamics, SelfMotion
-from helpers.listener import Listener
+from helpers.listener import RELIABLE_DEEP, Listener
 from helpers.processes import Process
 from helpers.robot_io import joint_state, odometry
 
@@ -46,17 +46,19 @@ class NodeDriver:
 
     def __init__(self, *ros_args, node_ns="/ffm_dynamics", joint_topic="joint_states",
                  base_topic="base_state", probe_ns=PROBE_NS, command=None,
-                 probe=(PROBE_JOINTS, PROBE_Q, PROBE_V)):
+                 probe=(PROBE_JOINTS, PROBE_Q, PROBE_V), output_qos=None):
         """``command``: the node's command line, if not ``dynamics_node_command(*ros_args)``;
         ``probe``: ``(joint names, q, v)`` of the probe state, for a robot other than the
-        panda."""
+        panda; ``output_qos``: {output name: QoS} of this side's subscriptions where not the
+        listener's reliable default (an output the node publishes best effort)."""
         self.probe_ns = probe_ns
         self.probe = probe
         self.process = Process(command or dynamics_node_command(*ros_args))
         self.listener = Listener(f"ffm_test_driver_{os.getpid()}")
         self.topics = {name: f"{node_ns}/{name}" for name in OUTPUTS}
         for name, msg_type in OUTPUTS.items():
-            self.listener.subscribe(self.topics[name], msg_type)
+            self.listener.subscribe(self.topics[name], msg_type,
+                                    (output_qos or {}).get(name, RELIABLE_DEEP))
         self.listener.subscribe("/diagnostics", DiagnosticArray)
         self.joint_pub = self.listener.publisher(joint_topic, JointState, RELIABLE)
         self.base_pub = self.listener.publisher(base_topic, Odometry, RELIABLE)

@@ -38,12 +38,28 @@ def unknown_robot_params(tmp_path_factory):
     return path
 
 
-def _cases(unknown):
+@pytest.fixture(scope="module")
+def bad_qos_params(tmp_path_factory):
+    """A reliability no DDS has, for a topic of each node: the dynamics node's and the
+    simulator's joint states, the controller's joint commands."""
+    def bad():
+        return {"reliability": "sometimes"}  # one dict each: YAML aliases are refused by rcl
+    overrides = {"/joint_states": {"subscription": bad(), "publisher": bad()},
+                 "/joint_commands": {"publisher": bad()}}
+    path = tmp_path_factory.mktemp("params") / "bad_qos.yaml"
+    path.write_text(yaml.safe_dump({"/**": {"ros__parameters": {"qos_overrides": overrides}}}))
+    return path
+
+
+def _cases(unknown, bad_qos):
     nodes = {
         "malformed --ros-args": (MALFORMED, ["sigma_c2=-1", "NAME:=VALUE"]),
         "missing --params-file": (["--ros-args", "--params-file", MISSING_FILE],
                                   [MISSING_FILE, "existing YAML"]),
         "unknown robot": (["--ros-args", "--params-file", unknown], ["'r2d2'", "panda"]),
+        "bad QoS override": (["--ros-args", "--params-file", bad_qos],
+                             ["parameter 'qos_overrides./joint_", "`sometimes`",
+                              "reliable or best_effort"]),
     }
     tools = {
         "ffm-replay": {"malformed --ros-args": ([FIXTURE, *MALFORMED], ["--ros-args", "--help"]),
@@ -76,12 +92,13 @@ def _cases(unknown):
     return cases
 
 
-CASE_IDS = [f"{name}-{what}" for name, what, *_ in _cases("unknown")]
+CASE_IDS = [f"{name}-{what}" for name, what, *_ in _cases("unknown", "bad_qos")]
 
 
 @pytest.mark.parametrize("case", range(len(CASE_IDS)), ids=CASE_IDS)
-def test_a_bad_argument_gets_one_line_and_status_2(case, unknown_robot_params, tmp_path):
-    name, what, args, expected = _cases(unknown_robot_params)[case]
+def test_a_bad_argument_gets_one_line_and_status_2(case, unknown_robot_params, bad_qos_params,
+                                                   tmp_path):
+    name, what, args, expected = _cases(unknown_robot_params, bad_qos_params)[case]
     done = subprocess.run([*_command(name), *map(str, args)], cwd=tmp_path,
                           stdin=subprocess.DEVNULL, capture_output=True, text=True,
                           timeout=240)  # only a hang: a demo's children fail after their start-up

@@ -35,7 +35,7 @@ def _wait_for_lines(process, text, count=1, timeout=TIMEOUT):
         time.sleep(0.1)
 
 
-# node, its command, the section, a typo, the name it is close to, a line logged after declare.
+# node, its command, the section, a typo, the name it is close to, a line of its start-up.
 NODES = {
     "dynamics_node": (dynamics_node_command, "ffm_dynamics", "sigma_c22", "sigma_c2",
                       "arm joints"),
@@ -56,7 +56,7 @@ def test_an_unknown_name_in_the_nodes_section_is_one_warning_with_the_closest(no
     process = Process(command("--params-file", str(path)))
     try:
         _wait_for_lines(process, started)
-        warnings = [line for line in process.output.splitlines() if "unknown parameter" in line]
+        warnings = _wait_for_lines(process, "unknown parameter")
         assert process.popen.poll() is None, process.output  # started all the same
     finally:
         process.stop()

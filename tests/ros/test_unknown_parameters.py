@@ -38,14 +38,25 @@ def test_only_the_nodes_own_sections_are_read_each_name_once(tmp_path):
                             "sim_node:\n  ros__parameters:\n    sigma_c22: 1.0\n", "a.yaml")
     second = _file(tmp_path, "/ns/ffm_dynamics:\n  ros__parameters:\n    executer: lean\n"
                              "ffm_dynamics:\n  ros__parameters:\n    tick_rat: 200.0\n"
-                             "    use_sim_time: true\n"
-                             "    qos_overrides:\n      /joint_states:\n"
-                             "        subscription:\n          depth: 10\n", "b.yaml")
+                             "    use_sim_time: true\n", "b.yaml")
     found = unknown_parameters([first, second], "/ffm_dynamics", DECLARED)
     assert [(u.name, u.path, u.closest) for u in found] == [
         ("tick_rat", first, "tick_rate"), ("markers.rate", first, "markers_rate")]
     (namespaced,) = unknown_parameters([second], "/ns/ffm_dynamics", DECLARED)
     assert (namespaced.name, namespaced.closest) == ("executer", "executor")
+
+
+def test_a_qos_override_is_known_once_rclpy_has_declared_it(tmp_path):
+    """The history, depth and reliability overrides of a node's topics are declared by rclpy
+    (ffm_dynamics.ros.qos_overrides); an override of another policy is ignored: unknown."""
+    path = _file(tmp_path, "ffm_dynamics:\n  ros__parameters:\n    qos_overrides:\n"
+                           "      /joint_states:\n        subscription:\n"
+                           "          depth: 10\n          durability: transient_local\n")
+    declared = [*DECLARED, *(f"qos_overrides./joint_states.subscription.{policy}"
+                             for policy in ("history", "depth", "reliability"))]
+    (unknown,) = unknown_parameters([path], "/ffm_dynamics", declared)
+    assert unknown.name == "qos_overrides./joint_states.subscription.durability"
+    assert unknown.closest and unknown.closest.startswith("qos_overrides./joint_states.")
 
 
 def test_a_name_close_to_none_says_so_and_an_unreadable_file_is_left_to_rcl(tmp_path):

@@ -43,7 +43,7 @@ from ffm_dynamics.control.law import (
 )
 from ffm_dynamics.control.reference import circle_references
 from ffm_dynamics.core import Tier
-from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros import qos_overrides, stopping
 from ffm_dynamics.ros.params import (
     ROBOT_PARAMETERS,
     UNSET_ARRAY,
@@ -55,6 +55,7 @@ from ffm_dynamics.ros.params import (
     is_unset_array,
     node_or_exit,
     robot_from_values,
+    warn_unknown,
 )
 from ffm_dynamics.ros.spin import spin_until_stopped
 from ffm_dynamics.ros.stamps import stamp_to_ns
@@ -228,18 +229,21 @@ class ControllerNode(Node):
         self._state_msg = ControllerState()
         self._state_msg.header.frame_id = 'world'
 
-        self.joint_pub = self.create_publisher(JointState, 'joint_commands', QOS)
-        self.base_pub = self.create_publisher(WrenchStamped, 'base_command', QOS)
-        self.state_pub = self.create_publisher(ControllerState, '~/state', QOS)
+        # Every topic but /diagnostics takes the user's QoS overrides (ros/qos_overrides.py):
+        # a node's outputs made best effort are then taken best effort here too.
+        self.joint_pub = qos_overrides.publisher(self, JointState, 'joint_commands', QOS)
+        self.base_pub = qos_overrides.publisher(self, WrenchStamped, 'base_command', QOS)
+        self.state_pub = qos_overrides.publisher(self, ControllerState, '~/state', QOS)
         self.diagnostics_pub = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self.create_subscription(ReducedDynamics, 'ffm_dynamics/reduced_dynamics',
-                                 lambda m: self._on_half('reduced', m), QOS)
-        self.create_subscription(SelfMotion, 'ffm_dynamics/self_motion',
-                                 lambda m: self._on_half('self_motion', m), QOS)
-        self.create_subscription(Conditioning, 'ffm_dynamics/conditioning',
-                                 self._on_conditioning, QOS)
-        self.create_subscription(PoseStamped, '~/ee_target', self._on_target, QOS)
+        qos_overrides.subscription(self, ReducedDynamics, 'ffm_dynamics/reduced_dynamics',
+                                   lambda m: self._on_half('reduced', m), QOS)
+        qos_overrides.subscription(self, SelfMotion, 'ffm_dynamics/self_motion',
+                                   lambda m: self._on_half('self_motion', m), QOS)
+        qos_overrides.subscription(self, Conditioning, 'ffm_dynamics/conditioning',
+                                   self._on_conditioning, QOS)
+        qos_overrides.subscription(self, PoseStamped, '~/ee_target', self._on_target, QOS)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
+        warn_unknown(self)
         self.get_logger().info(f'{robot.source}: end effectors {self.ee_frames}, gains '
                                f'{self.gains}, feed-forward {self.feed_forward}, circle '
                                f'{self.circle}')

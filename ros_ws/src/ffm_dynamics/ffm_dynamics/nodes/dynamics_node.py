@@ -51,7 +51,7 @@ from visualization_msgs.msg import MarkerArray
 
 from ffm_dynamics.core import DynamicsCore
 from ffm_dynamics.core.tiers import Thresholds
-from ffm_dynamics.ros import lean_wait, raw_publish, stopping
+from ffm_dynamics.ros import lean_wait, qos_overrides, raw_publish, stopping
 from ffm_dynamics.ros.diagnostics import diagnostic_array
 from ffm_dynamics.ros.markers import SelfMotionPoints, build_markers
 from ffm_dynamics.ros.params import (
@@ -64,6 +64,7 @@ from ffm_dynamics.ros.params import (
     dynamics_core,
     ee_frames_origin,
     node_or_exit,
+    warn_unknown,
 )
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.ros.robot_description import DescriptionSubscription
@@ -114,6 +115,28 @@ class DynamicsNode(Node):
         self._overload_logged = -OVERLOAD_LOG_PERIOD
         self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
+        # Every topic but /diagnostics takes the user's QoS overrides (ros/qos_overrides.py),
+        # made before the model so that a bad one is the only line the node writes.
+        self._pub_conditioning = qos_overrides.publisher(self, Conditioning, '~/conditioning',
+                                                         OUTPUT_QOS)
+        self._pub_self_motion = qos_overrides.publisher(self, SelfMotion, '~/self_motion',
+                                                        OUTPUT_QOS)
+        self._pub_reduced = qos_overrides.publisher(self, ReducedDynamics, '~/reduced_dynamics',
+                                                    OUTPUT_QOS)
+        # Each tick's three outputs go straight to the binding (ffm_dynamics.ros.raw_publish).
+        self._send_conditioning, self._send_self_motion, self._send_reduced = (
+            raw_publish.sender(pub, refused)
+            for pub in (self._pub_conditioning, self._pub_self_motion, self._pub_reduced))
+        self._reduced_listeners = raw_publish.listener_count(self._pub_reduced, refused)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
+        self._pub_markers = qos_overrides.publisher(self, MarkerArray, '~/markers', MARKER_QOS)
+        # Base state first: when both are ready, the joint state then pairs with the newest.
+        # Raw: the session reads the CDR bytes into arrays directly (see ffm_dynamics.runtime.cdr).
+        self.inputs = (
+            qos_overrides.subscription(self, Odometry, 'base_state', self._on_base_state,
+                                       INPUT_QOS, raw=True),
+            qos_overrides.subscription(self, JointState, 'joint_states', self._on_joint_state,
+                                       INPUT_QOS, raw=True))
         self._description = None
         if self.params.robot_description_topic:
             self._description = DescriptionSubscription(
@@ -126,29 +149,11 @@ class DynamicsNode(Node):
             self._use_core(self._core_for(''))
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._pub_conditioning = self.create_publisher(Conditioning, '~/conditioning',
-                                                       OUTPUT_QOS)
-        self._pub_self_motion = self.create_publisher(SelfMotion, '~/self_motion', OUTPUT_QOS)
-        self._pub_reduced = self.create_publisher(ReducedDynamics, '~/reduced_dynamics',
-                                                  OUTPUT_QOS)
-        # Each tick's three outputs go straight to the binding (ffm_dynamics.ros.raw_publish).
-        self._send_conditioning, self._send_self_motion, self._send_reduced = (
-            raw_publish.sender(pub, refused)
-            for pub in (self._pub_conditioning, self._pub_self_motion, self._pub_reduced))
-        self._reduced_listeners = raw_publish.listener_count(self._pub_reduced, refused)
-        self._pub_diagnostics = self.create_publisher(DiagnosticArray, '/diagnostics', 10)
-        self._pub_markers = self.create_publisher(MarkerArray, '~/markers', MARKER_QOS)
-        # Base state first: when both are ready, the joint state then pairs with the newest.
-        # Raw: the session reads the CDR bytes into arrays directly (see ffm_dynamics.runtime.cdr).
-        self.inputs = (
-            self.create_subscription(Odometry, 'base_state', self._on_base_state, INPUT_QOS,
-                                     raw=True),
-            self.create_subscription(JointState, 'joint_states', self._on_joint_state,
-                                     INPUT_QOS, raw=True))
         if self.params.tick_mode == 'timer':
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
         self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
+        warn_unknown(self)
 
     def _sheds_backlog(self, refused: str | None) -> bool:
         """Whether queued joint states are shed for the newest (``backlog``, joint_state

@@ -41,7 +41,7 @@ from rclpy.qos import QoSProfile
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ffm_dynamics.ros import stopping
+from ffm_dynamics.ros import qos_overrides, stopping
 from ffm_dynamics.ros.params import (
     ROBOT_PARAMETERS,
     UNSET_ARRAY,
@@ -52,6 +52,7 @@ from ffm_dynamics.ros.params import (
     example_robot_name,
     is_unset_array,
     robot_from_values,
+    warn_unknown,
 )
 from ffm_dynamics.ros.robot_description import publish_robot_description, urdf_of_parameters
 from ffm_dynamics.ros.sim_torque import TorqueInputs
@@ -167,8 +168,8 @@ class SimNode(Node):
         self.duration = p['duration']
         self.world_frame = p['world_frame']
         qos = QoSProfile(depth=10)
-        self.joint_pub = self.create_publisher(JointState, 'joint_states', qos)
-        self.base_pub = self.create_publisher(Odometry, 'base_state', qos)
+        self.joint_pub = qos_overrides.publisher(self, JointState, 'joint_states', qos)
+        self.base_pub = qos_overrides.publisher(self, Odometry, 'base_state', qos)
         self.clock_pub = (self.create_publisher(Clock, '/clock', qos)
                           if p['publish_clock'] else None)
         self.description_pub = publish_robot_description(self, urdf_of_parameters(p))
@@ -180,6 +181,7 @@ class SimNode(Node):
             self.torque = TorqueInputs(self, self.sim.joint_names, p['command_timeout'],
                                        p['lockstep'] and not self.real_time)
             self.create_timer(1.0, self.torque.publish_diagnostics)
+        warn_unknown(self)
         self.get_logger().info(
             f'simulating {self.robot.source} ({self.robot.n} joints, base '
             f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '

@@ -11,7 +11,9 @@ description (units in brackets). From the tables come:
   file read without a node (:func:`values_from_file`, through rclpy's own
   ``parameter_dict_from_yaml_file``, for ``ffm-analyze``);
 - one WARN per name in the node's own section of a ``--params-file`` that the node does not
-  declare (:func:`unknown_parameters`, from :func:`declare`), with the closest declared name;
+  declare (:func:`unknown_parameters`, from :func:`warn_unknown`, which a node calls once its
+  topics, and with them the QoS overrides rclpy declares, are made), with the closest
+  declared name;
 - the parameter tables of README.md and docs/parameters.md (:func:`markdown`;
   :mod:`ffm_dynamics.nodes.param_tables` prints them), which a test compares with those files.
 
@@ -62,8 +64,8 @@ __all__ = [
     'Param', 'ParameterError', 'ROBOT_DEFAULT', 'ROBOT_PARAMETERS', 'THRESHOLD_NAMES', 'Type',
     'UNSET_ARRAY', 'Unknown', 'check', 'check_changes', 'declare', 'dynamics_core',
     'ee_frames_origin', 'example_robot_name', 'is_unset_array', 'markdown', 'name_defaults_apply',
-    'node_or_exit',
-    'params_files', 'robot_from_values', 'unknown_parameters', 'values_from_file',
+    'node_or_exit', 'params_files', 'robot_from_values', 'unknown_parameters',
+    'values_from_file', 'warn_unknown',
 ]
 
 Type = Parameter.Type
@@ -150,10 +152,7 @@ def check(spec: Param, value):
 def declare(node, table) -> dict:
     """Declare the rows of ``table`` on ``node``; return their checked values by name.
 
-    Raises :class:`ParameterError` for the first value that is not allowed. Then warns once
-    for each name in the node's own section of a parameter file of the process's command
-    line (``sys.argv``, where ``ros2 run`` and ``ros2 launch`` put ``--params-file``) that
-    the node has not declared: ROS ignores it in silence, and it is most often a typo.
+    Raises :class:`ParameterError` for the first value that is not allowed.
     """
     values = {}
     for spec in table:
@@ -165,11 +164,19 @@ def declare(node, table) -> dict:
             raise ParameterError(spec.name, None, str(exc).removesuffix(f': {spec.name}')) \
                 from None
         values[spec.name] = check(spec, _python(declared.value))
-    names = node.list_parameters([], 0).names  # the table's and rclpy's own (use_sim_time)
+    return values
+
+
+def warn_unknown(node) -> None:
+    """Warn once for each name in ``node``'s own section of a parameter file of the process's
+    command line (``sys.argv``, where ``ros2 run`` and ``ros2 launch`` put
+    ``--params-file``) that the node has not declared: ROS ignores it in silence, and it is
+    most often a typo. Called once the node has made its topics: their QoS overrides are then
+    declared (:mod:`ffm_dynamics.ros.qos_overrides`), and any other is ignored too."""
+    names = node.list_parameters([], 0).names  # the tables', rclpy's and the QoS overrides
     for unknown in unknown_parameters(params_files(sys.argv), node.get_fully_qualified_name(),
                                       names):
         node.get_logger().warning(str(unknown))
-    return values
 
 
 @dataclass(frozen=True)
@@ -217,9 +224,8 @@ def unknown_parameters(paths, fully_qualified_name: str, declared) -> list:
     for node ``fully_qualified_name`` (``name``, ``/name`` or ``/ns/name``; not ``/**``,
     which a file shared by several nodes fills with each one's parameters), each name once.
 
-    ``declared``: every name the node declares; ``qos_overrides.*`` (read by rclpy when a
-    publisher or subscription is made) is not unknown. A file that cannot be read is left
-    to rcl, which has refused it before the node exists.
+    ``declared``: every name the node declares. A file that cannot be read is left to rcl,
+    which has refused it before the node exists.
     """
     declared = list(declared)
     found, seen = [], set(declared)
@@ -236,7 +242,7 @@ def unknown_parameters(paths, fully_qualified_name: str, declared) -> list:
                 continue
             parameters = section.get('ros__parameters') if isinstance(section, dict) else None
             for name in _names(parameters if isinstance(parameters, dict) else {}):
-                if name in seen or name.startswith('qos_overrides.'):
+                if name in seen:
                     continue
                 seen.add(name)
                 closest = difflib.get_close_matches(name, declared, n=1)

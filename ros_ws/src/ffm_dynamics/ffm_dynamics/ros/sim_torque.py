@@ -28,6 +28,7 @@ from sensor_msgs.msg import JointState
 
 from ffm_dynamics.sim.commands import CommandError, CommandHold
 
+from . import qos_overrides
 from .stamps import stamp_to_ns
 
 __all__ = ['LOCKSTEP_WAIT', 'TorqueInputs']
@@ -65,8 +66,8 @@ class TorqueInputs:
         self._now_ns = 0  # simulated time [ns], set by the simulation loop
         self._lock = threading.Condition()
         qos = QoSProfile(depth=10)
-        node.create_subscription(JointState, 'joint_commands', self._on_joints, qos)
-        node.create_subscription(WrenchStamped, 'base_command', self._on_base, qos)
+        qos_overrides.subscription(node, JointState, 'joint_commands', self._on_joints, qos)
+        qos_overrides.subscription(node, WrenchStamped, 'base_command', self._on_base, qos)
         self._diagnostics = node.create_publisher(DiagnosticArray, '/diagnostics', 10)
 
     def _refuse(self, exc: CommandError):
