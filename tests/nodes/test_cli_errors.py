@@ -57,6 +57,8 @@ def _cases(unknown, bad_qos):
         "missing --params-file": (["--ros-args", "--params-file", MISSING_FILE],
                                   [MISSING_FILE, "existing YAML"]),
         "unknown robot": (["--ros-args", "--params-file", unknown], ["'r2d2'", "panda"]),
+        "use_sim_time not a bool": (["--ros-args", "-p", "use_sim_time:=maybe"],
+                                    ["parameter 'use_sim_time'", "'maybe'", "'BOOL'"]),
         "bad QoS override": (["--ros-args", "--params-file", bad_qos],
                              ["parameter 'qos_overrides./joint_", "`sometimes`",
                               "reliable or best_effort"]),

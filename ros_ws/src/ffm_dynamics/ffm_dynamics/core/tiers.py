@@ -68,9 +68,11 @@ class Thresholds:
         c3 = _number('sigma_c3', sigma_c3, 'a finite number >= 0')
         if c3 < 0.0:
             raise ParameterError('sigma_c3', c3, 'a finite number >= 0')
-        c2 = _number('sigma_c2', sigma_c2, f'a finite number > sigma_c3 = {c3!r}')
+        # The pair's rule names both: either may be the one just set.
+        rule = f'a finite number > sigma_c3 = {c3!r} (raise sigma_c2 or lower sigma_c3)'
+        c2 = _number('sigma_c2', sigma_c2, rule)
         if c2 <= c3:
-            raise ParameterError('sigma_c2', c2, f'a finite number > sigma_c3 = {c3!r}')
+            raise ParameterError('sigma_c2', c2, rule)
         lam = _number('lambda_j', lambda_j, 'a finite number > 0')
         if lam <= 0.0:
             raise ParameterError('lambda_j', lam, 'a finite number > 0')

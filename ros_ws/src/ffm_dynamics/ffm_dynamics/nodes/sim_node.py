@@ -35,6 +35,7 @@ import time
 import numpy as np
 import rclpy
 from nav_msgs.msg import Odometry
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -51,6 +52,7 @@ from ffm_dynamics.ros.params import (
     declare,
     example_robot_name,
     is_unset_array,
+    refused,
     robot_from_values,
     warn_unknown,
 )
@@ -262,8 +264,8 @@ def main(args=None):
         executor.add_node(node)
         spinner.start()
         node.run(stop)
-    except ParameterError as exc:
-        print(f'sim_node: {exc}', file=sys.stderr)
+    except (ParameterError, ParameterException) as exc:
+        print(f'sim_node: {refused(exc)}', file=sys.stderr)
         return USAGE_STATUS
     except np.linalg.LinAlgError as exc:
         print(f'sim_node: numerical failure planning the pass: {exc}', file=sys.stderr)

@@ -64,7 +64,7 @@ __all__ = [
     'Param', 'ParameterError', 'ROBOT_DEFAULT', 'ROBOT_PARAMETERS', 'THRESHOLD_NAMES', 'Type',
     'UNSET_ARRAY', 'Unknown', 'check', 'check_changes', 'declare', 'dynamics_core',
     'ee_frames_origin', 'example_robot_name', 'is_unset_array', 'markdown', 'name_defaults_apply',
-    'node_or_exit', 'params_files', 'robot_from_values', 'unknown_parameters',
+    'node_or_exit', 'params_files', 'refused', 'robot_from_values', 'unknown_parameters',
     'values_from_file', 'warn_unknown',
 ]
 
@@ -575,12 +575,24 @@ def dynamics_core(values: dict, urdf: str = '', thresholds: dict | None = None):
     return robot, params, DynamicsCore(robot, **(thresholds or params.thresholds))
 
 
+def refused(exc: ParameterError | ParameterException) -> ParameterError:
+    """A parameter refused at start-up as a ParameterError: ``exc`` itself, or rclpy's
+    refusal of a parameter it declares itself (``use_sim_time``, as the node is made), in
+    its words."""
+    if isinstance(exc, ParameterError):
+        return exc
+    # rclpy's words end with ': <the parameter's name>'.
+    detail, _, name = str(exc).rpartition(': ')
+    return ParameterError(name, None, detail)
+
+
 def node_or_exit(program: str, make_node: Callable[[], object]):
-    """``make_node()``, the node a console script serves; for a bad parameter, one line on
-    stderr (``program: name ... allowed``) and exit status 2, rclpy shut down first."""
+    """``make_node()``, the node a console script serves; for a bad parameter (see
+    :func:`refused`), one line on stderr (``program: name ... allowed``) and exit status 2,
+    rclpy shut down first."""
     try:
         return make_node()
-    except ParameterError as exc:
-        print(f'{program}: {exc}', file=sys.stderr)
+    except (ParameterError, ParameterException) as exc:
+        print(f'{program}: {refused(exc)}', file=sys.stderr)
         rclpy.try_shutdown()
         sys.exit(USAGE_STATUS)
