@@ -15,9 +15,11 @@ from pathlib import Path
 import pytest
 from ament_index_python.packages import get_package_prefix, get_package_share_directory
 
+from ffm_dynamics.core.robot import ROBOTS
 from ffm_dynamics.nodes.controller_node import CONTROLLER_NODE_PARAMETERS
 from ffm_dynamics.nodes.sim_node import SIM_NODE_PARAMETERS
 from ffm_dynamics.ros.params import DYNAMICS_NODE_PARAMETERS
+from ffm_dynamics.runtime.launch_arguments import KINDS, ROBOT_CHOICES
 
 SOURCE = Path(__file__).resolve().parents[2] / "ros_ws" / "src" / "ffm_dynamics" / "launch"
 LAUNCH_FILES = sorted(SOURCE.glob("*.launch.py"))
@@ -54,6 +56,19 @@ def _assigned(tree):
 
 def _keywords(call):
     return {kw.arg: kw.value for kw in call.keywords}
+
+
+# The names a launch file's f-string descriptions may format, by their values.
+FORMATTED = {"ROBOT_CHOICES": ROBOT_CHOICES}
+
+
+def _text(node):
+    """A description: a string literal, or an f-string of literals and FORMATTED names."""
+    if isinstance(node, ast.JoinedStr):
+        return "".join(FORMATTED[ast.unparse(part.value)]
+                       if isinstance(part, ast.FormattedValue) else ast.literal_eval(part)
+                       for part in node.values)
+    return ast.literal_eval(node)
 
 
 def test_there_are_launch_files_and_all_are_installed():
@@ -114,10 +129,11 @@ def test_every_argument_is_described_and_the_expected_ones_are_there(path):
     for call in _calls(tree, "DeclareLaunchArgument"):
         description = _keywords(call).get("description")
         assert description is not None, ast.literal_eval(call.args[0])
-        text = ast.literal_eval(description)
+        text = _text(description)
         arguments[ast.literal_eval(call.args[0])] = text
         assert len(text.split()) >= 3, (call.args[0], text)
     assert set(arguments) == ARGUMENTS[path.name]
+    assert all(name in arguments["robot"] for name in ROBOTS), arguments["robot"]
     assert "--ros-args -r" not in ast.get_docstring(tree)
 
 
@@ -167,3 +183,25 @@ def test_every_node_has_a_name_and_a_namespace_so_its_parameters_win_over_the_fi
     for call in _calls(ast.parse(path.read_text()), "Node"):
         keywords = _keywords(call)
         assert {"name", "namespace"} <= set(keywords), ast.literal_eval(keywords["executable"])
+
+
+@pytest.mark.parametrize("path", LAUNCH_FILES, ids=lambda p: p.name)
+def test_the_arguments_are_checked_before_the_first_node_and_node_ends_are_handled(path):
+    """``guards(CHECKED)`` (ffm_dynamics.ros.launch_guards) comes before every Node: it raises
+    for an argument that cannot be taken before any node starts, and ends the launch when a
+    node ends. CHECKED covers the parameter file, use_sim_time and every argument a Node's
+    parameters convert (``ParameterValue(..., value_type=...)``), each with a known kind."""
+    tree = ast.parse(path.read_text())
+    checked = ast.literal_eval(_assigned(tree)["CHECKED"])
+    assert set(checked.values()) <= set(KINDS)
+    assert set(checked) <= ARGUMENTS[path.name]
+    converted = {_configuration(call.args[0]) for call in _calls(tree, "ParameterValue")
+                 if "value_type" in _keywords(call)}
+    assert {"params_file", "use_sim_time"} | converted <= set(checked), (converted, checked)
+    (description,) = _calls(tree, "LaunchDescription")
+    entities = description.args[0].elts
+    first_node = next(i for i, e in enumerate(entities)
+                      if isinstance(e, ast.Call) and getattr(e.func, "id", None) == "Node")
+    guarded = [i for i, e in enumerate(entities) if isinstance(e, ast.Starred)
+               and ast.unparse(e.value) == "guards(CHECKED)"]
+    assert guarded and guarded[0] < first_node, ast.unparse(description)

@@ -18,6 +18,13 @@ from launch_ros.actions import Node
 from launch_ros.parameter_descriptions import ParameterValue
 from launch_ros.substitutions import FindPackageShare
 
+from ffm_dynamics.ros.launch_guards import guards
+from ffm_dynamics.runtime.launch_arguments import ROBOT_CHOICES
+
+# The arguments checked before any node starts, by kind (launch_arguments.KINDS).
+CHECKED = {'params_file': 'file', 'circle_radius': 'number',
+           'circle_period': 'number', 'feed_forward': 'bool', 'use_sim_time': 'bool'}
+
 
 def generate_launch_description():
     """The launch description ``ros2 launch`` runs (see the module docstring)."""
@@ -26,14 +33,11 @@ def generate_launch_description():
     use_sim_time = LaunchConfiguration('use_sim_time')
     params = [LaunchConfiguration('params_file'), {'robot': LaunchConfiguration('robot')}]
 
-    def number(name):
-        return ParameterValue(LaunchConfiguration(name), value_type=float)
-
     return LaunchDescription([
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='parameter file of the three nodes'),
         DeclareLaunchArgument('robot', default_value='panda',
-                              description='example-robot-data robot (panda, xarm7, ur5)'),
+                              description=f'robot by name ({ROBOT_CHOICES})'),
         DeclareLaunchArgument('circle_radius', default_value='0.05',
                               description='EE circle relative to the CoM [m]; 0 = hold'),
         DeclareLaunchArgument('circle_period', default_value='4.0',
@@ -43,6 +47,8 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='simulator publishes /clock, the others follow it '
                                           '(true or false)'),
+        # Arguments checked before any node starts; then a node that ends ends the launch.
+        *guards(CHECKED),
         # A name and a namespace: launch_ros then writes each node's parameter dicts under the
         # node's full name (else under /**), so that they win over the file's node section.
         Node(package='ffm_dynamics', executable='sim_node', name='sim_node', namespace='',
@@ -55,8 +61,10 @@ def generate_launch_description():
              name='coordinated_controller', namespace='', output='screen',
              parameters=[*params, {
                  'use_sim_time': use_sim_time,
-                 'circle_radius': number('circle_radius'),
-                 'circle_period': number('circle_period'),
+                 'circle_radius': ParameterValue(LaunchConfiguration('circle_radius'),
+                                                 value_type=float),
+                 'circle_period': ParameterValue(LaunchConfiguration('circle_period'),
+                                                 value_type=float),
                  'feed_forward': ParameterValue(LaunchConfiguration('feed_forward'),
                                                 value_type=bool)}]),
     ])

@@ -17,6 +17,12 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
+from ffm_dynamics.ros.launch_guards import guards
+from ffm_dynamics.runtime.launch_arguments import ROBOT_CHOICES
+
+# The arguments checked before any node starts, by kind (launch_arguments.KINDS).
+CHECKED = {'params_file': 'file', 'use_sim_time': 'bool'}
+
 
 def generate_launch_description():
     """The launch description ``ros2 launch`` runs (see the module docstring)."""
@@ -28,7 +34,7 @@ def generate_launch_description():
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of the node and of its input topics'),
         DeclareLaunchArgument('robot', default_value='panda',
-                              description='example-robot-data robot (panda, xarm7, ur5)'),
+                              description=f'robot by name ({ROBOT_CHOICES})'),
         DeclareLaunchArgument('joint_states_topic', default_value='joint_states',
                               description='input sensor_msgs/JointState topic of the arm'),
         DeclareLaunchArgument('base_state_topic', default_value='base_state',
@@ -36,6 +42,8 @@ def generate_launch_description():
                                           'in the world, twist in the base frame)'),
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='take the time from /clock (true or false)'),
+        # Arguments checked before any node starts; then a node that ends ends the launch.
+        *guards(CHECKED),
         Node(
             package='ffm_dynamics', executable='dynamics_node', name='ffm_dynamics',
             namespace=LaunchConfiguration('namespace'), output='screen',

@@ -19,6 +19,12 @@ from launch.substitutions import LaunchConfiguration, PathJoinSubstitution
 from launch_ros.actions import Node
 from launch_ros.substitutions import FindPackageShare
 
+from ffm_dynamics.ros.launch_guards import guards
+from ffm_dynamics.runtime.launch_arguments import ROBOT_CHOICES
+
+# The arguments checked before any node starts, by kind (launch_arguments.KINDS).
+CHECKED = {'params_file': 'file', 'use_sim_time': 'bool'}
+
 
 def generate_launch_description():
     """The launch description ``ros2 launch`` runs (see the module docstring)."""
@@ -33,7 +39,7 @@ def generate_launch_description():
         DeclareLaunchArgument('params_file', default_value=default_params,
                               description='parameter file of both nodes'),
         DeclareLaunchArgument('robot', default_value='panda',
-                              description='example-robot-data robot (panda, xarm7, ur5)'),
+                              description=f'robot by name ({ROBOT_CHOICES})'),
         DeclareLaunchArgument('joint_states_topic', default_value='joint_states',
                               description='sensor_msgs/JointState topic between the nodes'),
         DeclareLaunchArgument('base_state_topic', default_value='base_state',
@@ -41,6 +47,8 @@ def generate_launch_description():
         DeclareLaunchArgument('use_sim_time', default_value='false',
                               description='simulator publishes /clock, node follows it '
                                           '(true or false)'),
+        # Arguments checked before any node starts; then a node that ends ends the launch.
+        *guards(CHECKED),
         # A name and a namespace: launch_ros then writes each node's parameter dicts under the
         # node's full name (else under /**), so that they win over the file's node section.
         Node(package='ffm_dynamics', executable='sim_node', name='sim_node', namespace='',
