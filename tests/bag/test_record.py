@@ -50,3 +50,32 @@ def test_record_hears_reliable_and_best_effort_publishers(tmp_path):
     assert len(heard) >= COUNT // 2 and heard == sorted(heard)
     times = [t for topic in bag.values() for t, _ in topic]
     assert all(t > 0 for t in times)
+
+
+def test_duration_counts_from_the_first_message_recorded(tmp_path):
+    """A publisher matched but silent for longer than ``--duration``: the recorder waits for
+    its first message (discovery and silence are not counted), then records for the
+    duration and ends by itself with status 0."""
+    listener = Listener("ffm_test_record_duration")
+    publisher = listener.publisher("/ffm_test/late", String, RELIABLE)
+    out = tmp_path / "recorded"
+    recorder = Process([console_script("ffm-record"), out, "--topics", "/ffm_test/late",
+                        "--duration", "0.5"])
+    sent = 0
+    try:
+        listener.wait_for_subscribers(publisher, timeout=30.0)
+        time.sleep(1.0)  # silent for twice the duration
+        assert recorder.popen.poll() is None, recorder.output
+        deadline = time.monotonic() + 60.0  # only a hang
+        while recorder.popen.poll() is None and time.monotonic() < deadline:
+            publisher.publish(String(data=f"m{sent}"))
+            sent += 1
+            time.sleep(PACE)
+        ended = recorder.popen.poll()
+    finally:
+        recorder.stop()
+        listener.close()
+    assert ended == 0, recorder.output
+    heard = [m.data for _, m in read_bag(out)["/ffm_test/late"]]
+    # Reliable and matched before the first publish: from the first message on, in order.
+    assert heard and heard == [f"m{i}" for i in range(len(heard))] and len(heard) <= sent

@@ -69,7 +69,9 @@ def _cases(unknown, bad_qos):
         "ffm-record": {"malformed --ros-args": (["out", "--topics", "/x", *MALFORMED],
                                                 ["--ros-args", "--help"]),
                        "unknown storage": (["out", "--topics", "/x", "--storage", "tape"],
-                                           ["'tape'", "mcap"])},
+                                           ["'tape'", "mcap"]),
+                       "negative duration": (["out", "--topics", "/x", "--duration", "-1"],
+                                             ["--duration -1.0", ">= 0"])},
         "ffm-analyze": {
             "malformed --ros-args": ([FIXTURE, "-o", "out", *MALFORMED],
                                      ["--ros-args", "--help"]),

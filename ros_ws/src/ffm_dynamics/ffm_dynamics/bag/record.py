@@ -8,8 +8,9 @@ its type from the graph and a QoS adapted to the publishers as rosbag2 does: rel
 every publisher offers reliable, best effort otherwise (so best-effort publishers are heard
 too), transient local only when all of them offer it. Messages are written as the CDR bytes
 taken, logged at their receipt time on the ROS clock [ns]. Ctrl-C (SIGINT) or SIGTERM, or
-``--duration`` seconds, ends the recording: what has been received is written, then the bag
-is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 2 with one line
+``--duration`` seconds from the first message recorded (so that discovery, however long it
+takes, is not counted in them), ends the recording: what has been received is written, then
+the bag is closed (rosbag2 layout, metadata version 9, MCAP by default). Exit 0, or 2 with one line
 for a bad argument.
 """
 
@@ -55,6 +56,8 @@ class Recorder:
         self.writer = writer
         self.pending = list(topics)
         self.counts = {topic: 0 for topic in topics}
+        self.first_monotonic = None
+        """[s] ``time.monotonic()`` when the first message was taken; None before."""
         self.subscriptions = {}
         node.create_timer(DISCOVERY_PERIOD, self.discover)
 
@@ -79,6 +82,8 @@ class Recorder:
                 f'recording {topic} ({msgtype}, {qos.reliability.name.lower()})')
 
     def _write(self, topic, connection, raw):
+        if self.first_monotonic is None:
+            self.first_monotonic = time.monotonic()
         self.writer.write(connection, self.node.get_clock().now().nanoseconds, raw)
         self.counts[topic] += 1
 
@@ -90,13 +95,16 @@ def _parser():
                         help='absolute topic names to record')
     parser.add_argument('--storage', choices=sorted(STORAGES), default='mcap')
     parser.add_argument('--duration', type=float, default=0.0, metavar='S',
-                        help='stop after S seconds [s]; 0 = until interrupted')
+                        help='stop S seconds after the first message recorded [s]; 0 = '
+                        'until interrupted')
     return parser
 
 
 def _record(executor, recorder, duration, stop):
-    deadline = time.monotonic() + duration if duration > 0.0 else None
-    while not stop.requested and (deadline is None or time.monotonic() < deadline):
+    def running():
+        first = recorder.first_monotonic
+        return duration <= 0.0 or first is None or time.monotonic() < first + duration
+    while not stop.requested and running():
         executor.spin_once(timeout_sec=0.1)
     for _ in range(DRAIN_SPINS):
         before = sum(recorder.counts.values())
@@ -106,7 +114,10 @@ def _record(executor, recorder, duration, stop):
 
 
 def _run(argv):
-    args = _parser().parse_args(argv)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not args.duration >= 0.0:  # NaN too
+        parser.error(f'--duration {args.duration}: seconds >= 0 (0 = until interrupted)')
     topics = [t if t.startswith('/') else f'/{t}' for t in args.topics]
     writer = open_writer(args.output, args.storage)
     # Further signals are ignored too: what was received is always written and the bag closed.
