@@ -18,7 +18,10 @@ the same state, its r x r one of the continuity rule's N_hat^T N_prev as a runni
 what is left once no Python is called per step; the target of issue 19 is step() at most
 COMPILED_TARGET x the compiled floor in every tier. Both targets set the exit status. Also
 reported: the NumPy reference's step() (``ReferenceCore``); for the panda, the analytic
-Gamma_ext_dot against a central difference.
+Gamma_ext_dot against a central difference. And, per robot, what a tick costs after the wait a
+1 kHz node has between two ticks (``WAIT``, a sleep) against back to back, for the node's
+call (``DynamicsCore.step_cdr``) and the compiled floor, paired block by block
+(:func:`after_wait_us`): a node's ticks run with what the wait left of the caches.
 
 Each figure is the best (lowest) of ``--rounds`` medians of ``--calls`` calls, the rounds of
 all robots interleaved, because the machine is shared: the best round is the one least
@@ -59,6 +62,10 @@ THRESHOLDS = SUGGESTED_THRESHOLDS['panda']
 #: Random configurations tried per robot to find a state of each tier.
 SEARCH = 4000
 RESULTS = Path(__file__).resolve().parent / 'results' / 'core.json'
+#: [s] the sleep before each call of :func:`after_wait_us`: a 1 kHz node's wait between ticks.
+WAIT = 0.0009
+#: Calls after a wait per block of :func:`after_wait_us` (each beside BLOCK back to back).
+WAITED = 6
 
 
 def round_medians_us(fns, calls):
@@ -76,6 +83,28 @@ def round_medians_us(fns, calls):
                 fn()
                 timings[k, j] = (clock() - start) * 1e-3
     return [float(x) for x in np.median(timings, axis=0)]
+
+
+def after_wait_us(fn, blocks):
+    """``fn``'s cost back to back and after a ``WAIT`` sleep, paired: per block, the median of
+    the warm second half of :data:`BLOCK` calls in a row and that of :data:`WAITED` calls each
+    after a sleep; returns the medians over the blocks of both [us] and of their ratio."""
+    clock = time.perf_counter_ns
+    hot, waited = np.empty(BLOCK), np.empty(WAITED)
+    rows = []
+    for _ in range(blocks):
+        for k in range(BLOCK):
+            start = clock()
+            fn()
+            hot[k] = clock() - start
+        for k in range(WAITED):
+            time.sleep(WAIT)
+            start = clock()
+            fn()
+            waited[k] = clock() - start
+        warm, cold = np.median(hot[BLOCK // 2:]) * 1e-3, np.median(waited) * 1e-3
+        rows.append((warm, cold, cold / warm))
+    return [float(x) for x in np.median(np.array(rows), axis=0)]
 
 
 def core_configuration(robot, q_pin):
@@ -219,6 +248,8 @@ def setup(name):
     compiled.step(q0_pin, v0)
     compiled.step(q0_pin, v0)
     fns['floor_compiled'] = lambda: compiled.unavoidable(q0_pin, v0)
+    node_core = DynamicsCore(robot, **THRESHOLDS)
+    fns['step_cdr'] = lambda: node_core.step_cdr(q0, v0, 1, 'world')
     if robot.m == 1 and robot.r == 1:
         fns.update(gamma_ext_dot_fns(robot, q0_pin, v0, tick.n_hat))
     sizes = {'n': robot.n, 'm': robot.m, 'r': robot.r}
@@ -283,6 +314,18 @@ def time_round(fns, tiers, calls, medians, paired):
         medians[key].extend(round_medians_us((fns[key],), calls))
 
 
+def report_after_wait(waits):
+    """Print the after-a-wait table: ``waits`` by robot, then by figure, of
+    :func:`after_wait_us`'s (back to back, after a wait, ratio)."""
+    print(f'\nafter a {WAIT * 1e3:g} ms sleep (a 1 kHz node\'s wait between ticks), against '
+          'back to back, paired by block [us]:')
+    for name, figures in waits.items():
+        for key, label in (('step_cdr', 'step_cdr()'), ('floor_compiled', 'compiled floor')):
+            warm, cold, ratio = figures[key]
+            print(f'{name:<10}{label:<16}{warm:>8.1f} back to back{cold:>8.1f} after it'
+                  f'{ratio:>7.2f}x')
+
+
 def main(argv=None):
     """Measure, print the tables, write the JSON; exit 1 when a ratio is over TARGET (to the
     floor) or COMPILED_TARGET (to the compiled floor)."""
@@ -309,6 +352,10 @@ def main(argv=None):
     for _ in range(args.rounds):
         for name, (fns, _, tiers) in robots.items():
             time_round(fns, tiers, args.calls, medians[name], paired[name])
+    # Blocks of after_wait_us: about 7 ms each, as many as the rounds' calls allow.
+    blocks = max(1, args.rounds * args.calls // 50)
+    waits = {name: {key: after_wait_us(fns[key], blocks) for key in ('step_cdr', 'floor_compiled')}
+             for name, (fns, _, _) in robots.items()}
     at_end = machine()
     print(f'ffm_dynamics core bench: on a 100 kg bus; each figure the best of {args.rounds} '
           f'medians of {args.calls} calls, each ratio the median of the rounds\' paired ones, '
@@ -327,6 +374,10 @@ def main(argv=None):
                      'compiled_floor_ratio': compiled_floor_ratio,
                      'ratio_to_compiled_floor': compiled_ratios,
                      'reference_ratio_to_floor': reference_ratios}
+    report_after_wait(waits)
+    for name, figures in waits.items():
+        out[name]['after_wait_us'] = {key: dict(zip(('back_to_back', 'after_wait', 'ratio'),
+                                                    values)) for key, values in figures.items()}
     print(f'\ntarget: step() at most {TARGET:g}x the floor for every robot and tier: '
           + ('met' if met else 'NOT met'))
     print(f'target: step() at most {COMPILED_TARGET:g}x the compiled floor for every robot and '
@@ -334,6 +385,7 @@ def main(argv=None):
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps({
         'bus': BUS, 'thresholds': THRESHOLDS, 'rounds': args.rounds, 'calls': args.calls,
+        'wait_s': WAIT,
         'target_ratio': TARGET, 'met': met, 'compiled_target_ratio': COMPILED_TARGET,
         'compiled_met': compiled_met, 'robots': out,
         'machine': {**at_start, 'load_1min_end': at_end['load_1min']},

@@ -35,6 +35,11 @@ def test_core_bench_reports_every_robot_and_its_verdict(tmp_path):
         assert robot["tiers"] and set(robot["ratio_to_floor"]) == set(robot["tiers"])
         assert set(robot["ratio_to_compiled_floor"]) == set(robot["tiers"])
         assert all(value > 0.0 for value in robot["best_us"].values()), robot["best_us"]
+        for key in ("step_cdr", "floor_compiled"):
+            wait = robot["after_wait_us"][key]
+            assert wait["back_to_back"] > 0.0 and wait["after_wait"] > 0.0, wait
+            assert wait["ratio"] > 0.0, wait
+    assert "after a 0.9 ms sleep (a 1 kHz node's wait between ticks)" in done.stdout
     assert "Gamma_ext_dot FD" in done.stdout
     assert figures["machine"]["cores"] >= 1
 
