@@ -5,20 +5,33 @@ Each node runs in its own process; its log is read back. An unknown name in the 
 section of a parameter file gets one WARN with the closest declared name and the node still
 starts (names in ``/**`` of the shared file are the other nodes' and are not warned about).
 A ``robot_description_topic`` with no publisher is warned about again and again, naming the
-topic, until a description arrives.
+topic, until a description arrives. Joint states that queued while the model was built are
+shed without an overload warning.
 """
 
 import time
 
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
+from nav_msgs.msg import Odometry
+from sensor_msgs.msg import JointState
 from std_msgs.msg import String
 
 from ffm_dynamics.core.robot import example_urdf
 from ffm_dynamics.ros.robot_description import ROBOT_DESCRIPTION_QOS, WAITING_WARN_PERIOD
+from ffm_dynamics_msgs.msg import Conditioning
 from helpers.listener import Listener
-from helpers.node_driver import CONFIG, dynamics_node_command
+from helpers.node_driver import (
+    CONFIG,
+    PROBE_JOINTS,
+    PROBE_NS,
+    PROBE_Q,
+    PROBE_V,
+    RELIABLE,
+    dynamics_node_command,
+)
 from helpers.processes import Process, python_module
+from helpers.robot_io import joint_state, odometry
 
 TIMEOUT = 90.0  # [s] start-up of a node process (imports, model, the sim's planning), busy VM
 
@@ -92,3 +105,41 @@ def test_a_description_topic_without_publisher_is_warned_about_until_one_arrives
     finally:
         listener.close()
         process.stop()
+
+
+def test_joint_states_that_came_while_the_model_was_built_are_shed_without_a_warning():
+    """A publisher already running when the node builds its model (here from a description
+    published while joint states stream at 200 Hz): what queued meanwhile is a start-up
+    backlog, shed for the newest with an INFO, not an "overloaded" WARN."""
+    topic = "/description_while_streaming"
+    process = Process(dynamics_node_command("-p", f"robot_description_topic:={topic}"))
+    listener = Listener("description_while_streaming")
+    try:
+        listener.subscribe("/ffm_dynamics/conditioning", Conditioning)
+        joints = listener.publisher("joint_states", JointState, RELIABLE)
+        base = listener.publisher("base_state", Odometry, RELIABLE)
+        description = listener.node.create_publisher(String, topic, ROBOT_DESCRIPTION_QOS)
+        listener.wait_for_subscribers(joints, timeout=TIMEOUT)
+        listener.wait_for_subscribers(base, timeout=TIMEOUT)
+        _wait_for_lines(process, f"waiting for robot_description on {topic}")
+        stamp_ns, published = PROBE_NS, False
+        deadline = time.monotonic() + TIMEOUT
+
+        def served():
+            return len(listener.messages["/ffm_dynamics/conditioning"]) >= 50
+        while not served():
+            assert time.monotonic() < deadline, process.output
+            stamp_ns += 5_000_000
+            base.publish(odometry(PROBE_Q, PROBE_V, stamp_ns))
+            joints.publish(joint_state(PROBE_JOINTS, PROBE_Q, PROBE_V, stamp_ns))
+            if not published and stamp_ns >= PROBE_NS + 100_000_000:
+                description.publish(String(data=example_urdf("panda").read_text()))
+                published = True
+            listener.executor.spin_once(timeout_sec=0.005)
+    finally:
+        listener.close()
+        process.stop()
+    lines = process.output.splitlines()
+    backlog = [i for i, line in enumerate(lines) if "came while the model was built" in line]
+    assert backlog and "INFO" in lines[backlog[0]], process.output
+    assert not any("overloaded" in line for line in lines[:backlog[0] + 1]), process.output

@@ -113,6 +113,10 @@ class DynamicsNode(Node):
         self.robot = self.core = self.session = self._last_served = None
         self._newest_only = self._sheds_backlog(refused)
         self._overload_logged = -OVERLOAD_LOG_PERIOD
+        # Whether the session has taken a joint state yet: the joint states queued before it
+        # (while the model was built, a publisher already running) are a start-up backlog,
+        # shed as any, not a sign of overload.
+        self._took_joint_state = False
         self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
         # Every topic but /diagnostics takes the user's QoS overrides (ros/qos_overrides.py),
@@ -186,6 +190,7 @@ class DynamicsNode(Node):
             compiled=True)
         self.health.waiting_for = 'base_state'
         self._last_served = None
+        self._took_joint_state = False
         self._self_motion_points = SelfMotionPoints(robot)
         self.get_logger().info(
             f'{robot.source}: n = {robot.n} arm joints, m = {robot.m} EE frames '
@@ -239,19 +244,25 @@ class DynamicsNode(Node):
             outcome = self._newest(raw, queued, now_ns)
         else:
             outcome = self.session.joint_state(raw, now_ns)
+        self._took_joint_state = True
         if isinstance(outcome, Pending):
             outcome = self._await_base(outcome)
         self._handle(outcome)
 
     def _newest(self, raw: bytes, queued: list, now_ns: int):
-        """Overloaded (``backlog: newest``): joint states ``queued`` behind ``raw`` (CDR,
-        oldest first). The base states that came with them are taken first, so that the
-        newest pairs as it would have on time; it is taken, the others shed (counted)."""
+        """Overloaded (``backlog: newest``), or a start-up backlog (the model being built):
+        joint states ``queued`` behind ``raw`` (CDR, oldest first). The base states that came
+        with them are taken first, so that the newest pairs as it would have on time; it is
+        taken, the others shed (counted); only an overload is warned about."""
         for base in lean_wait.take_waiting(self.inputs[0]):
             self._on_base_state(base)
         outcome = self.session.newest_joint_state((raw, *queued), now_ns)
         now = time.monotonic()
-        if now - self._overload_logged >= OVERLOAD_LOG_PERIOD:
+        if not self._took_joint_state:
+            self.get_logger().info(
+                f'{len(queued)} joint states came while the model was built: ticking the '
+                'newest, the others shed')
+        elif now - self._overload_logged >= OVERLOAD_LOG_PERIOD:
             self._overload_logged = now
             self.get_logger().warning(
                 f'overloaded: joint states come faster than the node ticks; ticking the newest, '
