@@ -54,18 +54,19 @@ def test_an_override_reaches_its_topic_only_and_leaves_the_given_profile(make_no
     assert described.read_only
 
 
-@pytest.mark.parametrize(("policy", "value", "said"), [
-    ("reliability", "sometimes", "`sometimes`"),
-    ("history", "keep_most", "`keep_most`"),
-    ("depth", 0, "depth 0 with keep_last keeps nothing"),
-    ("depth", "five", "expecting type 'INTEGER'"),
+@pytest.mark.parametrize(("policy", "value", "said", "named"), [
+    ("reliability", "sometimes", "`sometimes`", ""),
+    ("history", "keep_most", "`keep_most`", ""),
+    ("depth", 0, "depth 0 with keep_last keeps nothing", ""),
+    # A wrong type is named by rclpy: the one parameter.
+    ("depth", "five", "expecting type 'INTEGER'", ".depth"),
 ])
 def test_a_value_not_allowed_is_one_parameter_error_naming_the_override(make_node, policy,
-                                                                        value, said):
+                                                                        value, said, named):
     node = make_node({f"qos_overrides./joint_states.subscription.{policy}": value})
     with pytest.raises(ParameterError) as raised:
         qos_overrides.subscription(node, String, "joint_states", lambda msg: None, PROFILE)
     message = str(raised.value)
-    assert message.startswith("parameter 'qos_overrides./joint_states.subscription': ")
+    name = "qos_overrides./joint_states.subscription" + named
+    assert message.startswith(f"parameter '{name}': ") and raised.value.name == name
     assert said in message and qos_overrides.ALLOWED in message and "\n" not in message
-    assert raised.value.name == "qos_overrides./joint_states.subscription"

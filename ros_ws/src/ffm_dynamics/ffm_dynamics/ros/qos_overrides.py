@@ -19,6 +19,8 @@ from rclpy.qos_overriding_options import InvalidQosOverridesError, QoSOverriding
 
 from ffm_dynamics.core.errors import ParameterError
 
+from .params import refused
+
 __all__ = ['ALLOWED', 'publisher', 'subscription']
 
 ALLOWED = ('history keep_last or keep_all, depth an integer >= 1 (with keep_last), '
@@ -49,8 +51,9 @@ def _made(node, kind: str, topic: str, qos: QoSProfile, make):
             warnings.filterwarnings('ignore', message=_ZERO_DEPTH, category=UserWarning)
             return make(copy(qos), _OPTIONS)
     except ParameterException as exc:
-        # rclpy's words end with ': <the parameter's name>', which the message gives already.
-        detail = str(exc).rpartition(': qos_overrides.')[0] or str(exc)
+        # A value of the wrong type, named by rclpy: that parameter itself.
+        error = refused(exc)
+        raise ParameterError(error.name, None, f'{error.reason}; allowed: {ALLOWED}') from None
     except InvalidQosOverridesError as exc:
         # rclpy's words around the reason _depth_kept gave name the topic again.
         detail = str(exc).rpartition('are not valid: ')[2]
