@@ -64,7 +64,7 @@ from ffm_dynamics.ros.params import (
     dynamics_core,
     ee_frames_origin,
     node_or_exit,
-    warn_unknown,
+    warn_unknown_overrides,
 )
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.ros.robot_description import DescriptionSubscription
@@ -157,7 +157,7 @@ class DynamicsNode(Node):
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
         self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
-        warn_unknown(self)
+        warn_unknown_overrides(self)
 
     def _sheds_backlog(self, refused: str | None) -> bool:
         """Whether queued joint states are shed for the newest (``backlog``, joint_state

@@ -11,9 +11,9 @@ description (units in brackets). From the tables come:
   file read without a node (:func:`values_from_file`, through rclpy's own
   ``parameter_dict_from_yaml_file``, for ``ffm-analyze``);
 - one WARN per name in the node's own section of a ``--params-file`` that the node does not
-  declare (:func:`unknown_parameters`, from :func:`warn_unknown`, which a node calls once its
-  topics, and with them the QoS overrides rclpy declares, are made), with the closest
-  declared name;
+  declare (:func:`unknown_parameters`, from :func:`declare`, and for the ``qos_overrides.*``
+  names from :func:`warn_unknown_overrides`, which a node calls once its topics, and with
+  them the overrides rclpy declares, are made), with the closest declared name;
 - the parameter tables of README.md and docs/parameters.md (:func:`markdown`;
   :mod:`ffm_dynamics.nodes.param_tables` prints them), which a test compares with those files.
 
@@ -65,7 +65,7 @@ __all__ = [
     'UNSET_ARRAY', 'Unknown', 'check', 'check_changes', 'declare', 'dynamics_core',
     'ee_frames_origin', 'example_robot_name', 'is_unset_array', 'markdown', 'name_defaults_apply',
     'node_or_exit', 'params_files', 'refused', 'robot_from_values', 'unknown_parameters',
-    'values_from_file', 'warn_unknown',
+    'values_from_file', 'warn_unknown', 'warn_unknown_overrides',
 ]
 
 Type = Parameter.Type
@@ -152,7 +152,8 @@ def check(spec: Param, value):
 def declare(node, table) -> dict:
     """Declare the rows of ``table`` on ``node``; return their checked values by name.
 
-    Raises :class:`ParameterError` for the first value that is not allowed.
+    Raises :class:`ParameterError` for the first value that is not allowed. Then warns for the
+    names the node does not declare (:func:`warn_unknown`), the QoS overrides apart.
     """
     values = {}
     for spec in table:
@@ -164,19 +165,27 @@ def declare(node, table) -> dict:
             raise ParameterError(spec.name, None, str(exc).removesuffix(f': {spec.name}')) \
                 from None
         values[spec.name] = check(spec, _python(declared.value))
+    warn_unknown(node)
     return values
 
 
-def warn_unknown(node) -> None:
+def warn_unknown(node, overrides: bool = False) -> None:
     """Warn once for each name in ``node``'s own section of a parameter file of the process's
     command line (``sys.argv``, where ``ros2 run`` and ``ros2 launch`` put
     ``--params-file``) that the node has not declared: ROS ignores it in silence, and it is
-    most often a typo. Called once the node has made its topics: their QoS overrides are then
-    declared (:mod:`ffm_dynamics.ros.qos_overrides`), and any other is ignored too."""
-    names = node.list_parameters([], 0).names  # the tables', rclpy's and the QoS overrides
+    most often a typo. ``overrides``: the ``qos_overrides.*`` names only, else all others
+    (see :func:`warn_unknown_overrides`)."""
+    names = node.list_parameters([], 0).names  # the tables', rclpy's (and the QoS overrides)
     for unknown in unknown_parameters(params_files(sys.argv), node.get_fully_qualified_name(),
-                                      names):
+                                      names, overrides=overrides):
         node.get_logger().warning(str(unknown))
+
+
+def warn_unknown_overrides(node) -> None:
+    """:func:`warn_unknown` for the ``qos_overrides.*`` names, called once the node has made
+    its topics: rclpy has then declared the overrides they take
+    (:mod:`ffm_dynamics.ros.qos_overrides`), and any other is ignored."""
+    warn_unknown(node, overrides=True)
 
 
 @dataclass(frozen=True)
@@ -219,10 +228,12 @@ def _names(tree, prefix=''):
             yield f'{prefix}{key}'
 
 
-def unknown_parameters(paths, fully_qualified_name: str, declared) -> list:
+def unknown_parameters(paths, fully_qualified_name: str, declared, *,
+                       overrides: bool = False) -> list:
     """The :class:`Unknown` names of the sections of the parameter files ``paths`` named
     for node ``fully_qualified_name`` (``name``, ``/name`` or ``/ns/name``; not ``/**``,
-    which a file shared by several nodes fills with each one's parameters), each name once.
+    which a file shared by several nodes fills with each one's parameters), each name once:
+    with ``overrides`` the ``qos_overrides.*`` names only, else all others.
 
     ``declared``: every name the node declares. A file that cannot be read is left to rcl,
     which has refused it before the node exists.
@@ -242,7 +253,7 @@ def unknown_parameters(paths, fully_qualified_name: str, declared) -> list:
                 continue
             parameters = section.get('ros__parameters') if isinstance(section, dict) else None
             for name in _names(parameters if isinstance(parameters, dict) else {}):
-                if name in seen:
+                if name in seen or name.startswith('qos_overrides.') != overrides:
                     continue
                 seen.add(name)
                 closest = difflib.get_close_matches(name, declared, n=1)
