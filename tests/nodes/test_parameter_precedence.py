@@ -1,5 +1,5 @@
 # SPDX-License-Identifier: Apache-2.0
-"""Which value a node gets when a parameter file and an override both give one (README).
+"""Which value a node gets when a parameter file and an override both give one (docs/usage.md).
 
 rclpy (unlike rclcpp, which ranks a node's section above ``/**`` whatever their order) ranks
 the sections of all ``--params-file`` and ``-p`` arguments in the order each section first

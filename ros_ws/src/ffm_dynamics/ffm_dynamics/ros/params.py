@@ -14,8 +14,8 @@ description (units in brackets). From the tables come:
   declare (:func:`unknown_parameters`, from :func:`declare`, and for the ``qos_overrides.*``
   names from :func:`warn_unknown_overrides`, which a node calls once its topics, and with
   them the overrides rclpy declares, are made), with the closest declared name;
-- the parameter tables of README.md and docs/parameters.md (:func:`markdown`;
-  :mod:`ffm_dynamics.nodes.param_tables` prints them), which a test compares with those files.
+- the parameter tables of docs/parameters.md (:func:`markdown`;
+  :mod:`ffm_dynamics.nodes.param_tables` prints them), which a test compares with that file.
 
 Every parameter has a value: rclpy can neither declare an empty array with a static type
 nor read ``[]`` from a parameter file or ``-p`` (the parameter would be left unset, and
