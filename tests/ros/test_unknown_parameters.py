@@ -54,7 +54,7 @@ def test_a_qos_override_is_known_once_rclpy_has_declared_it(tmp_path):
                            "          depth: 10\n          durability: transient_local\n")
     declared = [*DECLARED, *(f"qos_overrides./joint_states.subscription.{policy}"
                              for policy in ("history", "depth", "reliability"))]
-    # The overrides are read apart, once the topics are made (warn_unknown_overrides).
+    # The overrides are read apart, once the topics are made (warn_unknown, overrides).
     assert unknown_parameters([path], "/ffm_dynamics", DECLARED) == []
     (unknown,) = unknown_parameters([path], "/ffm_dynamics", declared, overrides=True)
     assert unknown.name == "qos_overrides./joint_states.subscription.durability"

@@ -55,7 +55,7 @@ from ffm_dynamics.ros.params import (
     is_unset_array,
     node_or_exit,
     robot_from_values,
-    warn_unknown_overrides,
+    warn_unknown,
 )
 from ffm_dynamics.ros.spin import spin_until_stopped
 from ffm_dynamics.ros.stamps import stamp_to_ns
@@ -243,7 +243,7 @@ class ControllerNode(Node):
                                    self._on_conditioning, QOS)
         qos_overrides.subscription(self, PoseStamped, '~/ee_target', self._on_target, QOS)
         self.create_timer(p['diagnostics_period'], self._publish_diagnostics)
-        warn_unknown_overrides(self)
+        warn_unknown(self, overrides=True)
         self.get_logger().info(f'{robot.source}: end effectors {self.ee_frames}, gains '
                                f'{self.gains}, feed-forward {self.feed_forward}, circle '
                                f'{self.circle}')

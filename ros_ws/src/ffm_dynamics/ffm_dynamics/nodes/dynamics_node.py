@@ -64,7 +64,7 @@ from ffm_dynamics.ros.params import (
     dynamics_core,
     ee_frames_origin,
     node_or_exit,
-    warn_unknown_overrides,
+    warn_unknown,
 )
 from ffm_dynamics.ros.realtime import request_cpu_dma_latency, set_fifo_priority
 from ffm_dynamics.ros.robot_description import DescriptionSubscription
@@ -113,10 +113,6 @@ class DynamicsNode(Node):
         self.robot = self.core = self.session = self._last_served = None
         self._newest_only = self._sheds_backlog(refused)
         self._overload_logged = -OVERLOAD_LOG_PERIOD
-        # Whether the session has taken a joint state yet: the joint states queued before it
-        # (while the model was built, a publisher already running) are a start-up backlog,
-        # shed as any, not a sign of overload.
-        self._took_joint_state = False
         self.health = Health(self.get_clock().now().nanoseconds)
         self._diagnostics_name = f'{self.get_name()}: reduced dynamics'
         # Every topic but /diagnostics takes the user's QoS overrides (ros/qos_overrides.py),
@@ -157,7 +153,7 @@ class DynamicsNode(Node):
             self.create_timer(1.0 / self.params.tick_rate, self._on_timer)
         self.create_timer(self.params.diagnostics_period, self._publish_diagnostics)
         self.create_timer(1.0 / self.params.markers_rate, self._publish_markers)
-        warn_unknown_overrides(self)
+        warn_unknown(self, overrides=True)
 
     def _sheds_backlog(self, refused: str | None) -> bool:
         """Whether queued joint states are shed for the newest (``backlog``, joint_state
@@ -190,6 +186,9 @@ class DynamicsNode(Node):
             compiled=True)
         self.health.waiting_for = 'base_state'
         self._last_served = None
+        # Whether the session has taken a joint state yet: the joint states queued before it
+        # (while the model was built, a publisher already running) are a start-up backlog,
+        # shed as any, not a sign of overload.
         self._took_joint_state = False
         self._self_motion_points = SelfMotionPoints(robot)
         self.get_logger().info(

@@ -54,7 +54,7 @@ from ffm_dynamics.ros.params import (
     is_unset_array,
     refused,
     robot_from_values,
-    warn_unknown_overrides,
+    warn_unknown,
 )
 from ffm_dynamics.ros.robot_description import publish_robot_description, urdf_of_parameters
 from ffm_dynamics.ros.sim_torque import TorqueInputs
@@ -183,7 +183,7 @@ class SimNode(Node):
             self.torque = TorqueInputs(self, self.sim.joint_names, p['command_timeout'],
                                        p['lockstep'] and not self.real_time)
             self.create_timer(1.0, self.torque.publish_diagnostics)
-        warn_unknown_overrides(self)
+        warn_unknown(self, overrides=True)
         self.get_logger().info(
             f'simulating {self.robot.source} ({self.robot.n} joints, base '
             f'{self.sim.base_frame}) with {p["integrator"]} at {self.sim.timestep * 1e3:g} ms; '

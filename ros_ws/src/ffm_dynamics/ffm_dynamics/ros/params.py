@@ -12,8 +12,8 @@ description (units in brackets). From the tables come:
   ``parameter_dict_from_yaml_file``, for ``ffm-analyze``);
 - one WARN per name in the node's own section of a ``--params-file`` that the node does not
   declare (:func:`unknown_parameters`, from :func:`declare`, and for the ``qos_overrides.*``
-  names from :func:`warn_unknown_overrides`, which a node calls once its topics, and with
-  them the overrides rclpy declares, are made), with the closest declared name;
+  names from :func:`warn_unknown` with ``overrides``, which a node calls once its topics, and
+  with them the overrides rclpy declares, are made), with the closest declared name;
 - the parameter tables of docs/parameters.md (:func:`markdown`;
   :mod:`ffm_dynamics.nodes.param_tables` prints them), which a test compares with that file.
 
@@ -65,7 +65,7 @@ __all__ = [
     'UNSET_ARRAY', 'Unknown', 'check', 'check_changes', 'declare', 'dynamics_core',
     'ee_frames_origin', 'example_robot_name', 'is_unset_array', 'markdown', 'name_defaults_apply',
     'node_or_exit', 'params_files', 'refused', 'robot_from_values', 'unknown_parameters',
-    'values_from_file', 'warn_unknown', 'warn_unknown_overrides',
+    'values_from_file', 'warn_unknown',
 ]
 
 Type = Parameter.Type
@@ -162,8 +162,7 @@ def declare(node, table) -> dict:
                                               spec.descriptor())
         except ParameterException as exc:
             # rclpy's refusal (out of the descriptor's range, wrong type) in its own words.
-            raise ParameterError(spec.name, None, str(exc).removesuffix(f': {spec.name}')) \
-                from None
+            raise refused(exc) from None
         values[spec.name] = check(spec, _python(declared.value))
     warn_unknown(node)
     return values
@@ -173,19 +172,14 @@ def warn_unknown(node, overrides: bool = False) -> None:
     """Warn once for each name in ``node``'s own section of a parameter file of the process's
     command line (``sys.argv``, where ``ros2 run`` and ``ros2 launch`` put
     ``--params-file``) that the node has not declared: ROS ignores it in silence, and it is
-    most often a typo. ``overrides``: the ``qos_overrides.*`` names only, else all others
-    (see :func:`warn_unknown_overrides`)."""
+    most often a typo. ``overrides``: the ``qos_overrides.*`` names only, else all others.
+    A node calls it with ``overrides`` once it has made its topics: rclpy has then declared
+    the overrides they take (:mod:`ffm_dynamics.ros.qos_overrides`), and any other is
+    ignored."""
     names = node.list_parameters([], 0).names  # the tables', rclpy's (and the QoS overrides)
     for unknown in unknown_parameters(params_files(sys.argv), node.get_fully_qualified_name(),
                                       names, overrides=overrides):
         node.get_logger().warning(str(unknown))
-
-
-def warn_unknown_overrides(node) -> None:
-    """:func:`warn_unknown` for the ``qos_overrides.*`` names, called once the node has made
-    its topics: rclpy has then declared the overrides they take
-    (:mod:`ffm_dynamics.ros.qos_overrides`), and any other is ignored."""
-    warn_unknown(node, overrides=True)
 
 
 @dataclass(frozen=True)
